@@ -1,0 +1,88 @@
+cmake_minimum_required(VERSION 3.25)
+project(tamp VERSION 0.1.0 LANGUAGES C CXX)
+
+option(TAMP_NATIVE "Compile for the build machine's CPU (-march=native)" OFF)
+option(TAMP_OFFLOAD "Compile hot loops as OpenMP target regions (gcc nvptx offload)" OFF)
+option(TAMP_MPI "Build the MPI sweep mode (Open MPI)" OFF)
+option(TAMP_TESTS "Build the GoogleTest suite" ON)
+option(TAMP_BENCH "Build the Google Benchmark suite" ON)
+option(TAMP_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_package(OpenMP REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(xsimd REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(toml11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+
+add_compile_options(-Wall -Wextra)
+if(TAMP_NATIVE)
+  add_compile_options(-march=native)
+endif()
+if(TAMP_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# Git commit for result files.
+execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                OUTPUT_VARIABLE TAMP_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT TAMP_GIT_COMMIT)
+  set(TAMP_GIT_COMMIT "unknown")
+endif()
+
+# kernels: pure loops over the structure of arrays.
+add_library(tamp_kernels STATIC kernels/pair_list.cpp)
+target_include_directories(tamp_kernels PUBLIC ${CMAKE_SOURCE_DIR})
+# xsimd is header-only; Debian's xsimd target also drags in an optional xtl link we do not use.
+get_target_property(TAMP_XSIMD_INCLUDE xsimd INTERFACE_INCLUDE_DIRECTORIES)
+target_include_directories(tamp_kernels SYSTEM PUBLIC ${TAMP_XSIMD_INCLUDE})
+target_link_libraries(tamp_kernels PUBLIC OpenMP::OpenMP_CXX)
+if(TAMP_OFFLOAD)
+  target_compile_definitions(tamp_kernels PUBLIC TAMP_OFFLOAD=1)
+  target_compile_options(tamp_kernels PUBLIC -foffload=nvptx-none -fcf-protection=none -fno-stack-protector)
+  target_link_options(tamp_kernels PUBLIC -foffload=nvptx-none)
+endif()
+
+# runtime: scene, protocols, measurements, configuration, I/O, analysis.
+file(GLOB TAMP_RUNTIME_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/runtime/*.cpp)
+add_library(tamp_runtime STATIC ${TAMP_RUNTIME_SOURCES})
+target_link_libraries(tamp_runtime PUBLIC tamp_kernels Eigen3::Eigen toml11::toml11
+                      nlohmann_json::nlohmann_json ${HDF5_C_LIBRARIES})
+target_include_directories(tamp_runtime PUBLIC ${HDF5_C_INCLUDE_DIRS})
+target_compile_definitions(tamp_runtime PUBLIC TAMP_VERSION="${PROJECT_VERSION}"
+                           TAMP_GIT_COMMIT="${TAMP_GIT_COMMIT}")
+
+add_executable(tamp apps/tamp.cpp)
+target_link_libraries(tamp PRIVATE tamp_runtime CLI11::CLI11)
+
+if(TAMP_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  file(GLOB TAMP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*.cpp)
+  add_executable(tamp_tests ${TAMP_TEST_SOURCES})
+  target_link_libraries(tamp_tests PRIVATE tamp_runtime GTest::gtest GTest::gtest_main)
+  target_compile_definitions(tamp_tests PRIVATE TAMP_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+                             TAMP_BINARY="$<TARGET_FILE:tamp>")
+  add_dependencies(tamp_tests tamp)
+  include(GoogleTest)
+  gtest_discover_tests(tamp_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endif()
+
+if(TAMP_BENCH)
+  find_package(benchmark REQUIRED)
+  file(GLOB TAMP_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/*.cpp)
+  if(TAMP_BENCH_SOURCES)
+    add_executable(tamp_bench ${TAMP_BENCH_SOURCES})
+    target_link_libraries(tamp_bench PRIVATE tamp_runtime benchmark::benchmark)
+  endif()
+endif()

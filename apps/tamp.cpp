@@ -1,0 +1,70 @@
+// The `tamp` command line: thin wrappers over the runtime. Every error is one line on stderr
+// and a non-zero exit.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "runtime/bench_scene.hpp"
+
+namespace {
+
+int bench_scene_main(const std::string& path, const tamp::BenchOptions& o, bool json) {
+  tamp::Packing p = tamp::read_packing(path);
+  tamp::BenchResult r = tamp::run_bench_scene(p, o);
+  if (json) {
+    nlohmann::json j;
+    j["particle_steps_per_s"] = r.particle_steps_per_s;
+    j["contacts"] = r.contacts;
+    j["stress"] = r.stress;
+    j["n"] = r.n;
+    j["steps"] = r.steps;
+    j["dt"] = r.dt;
+    j["rebuilds"] = r.rebuilds;
+    j["wall_s"] = r.wall_s;
+    j["mode"] = o.mode;
+    j["threads"] = o.threads;
+    std::cout << j.dump() << std::endl;
+  } else {
+    std::cout << "n=" << r.n << " steps=" << r.steps << " dt=" << r.dt << " contacts=" << r.contacts
+              << " rebuilds=" << r.rebuilds << " wall_s=" << r.wall_s << "\n";
+    std::printf("particle_steps_per_s=%.6g\n", r.particle_steps_per_s);
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"tamp: DEM engine for the small-strain stiffness of granular mixtures"};
+  app.require_subcommand(1);
+
+  std::string bench_path;
+  tamp::BenchOptions bo;
+  bool bench_json = false, single_grid = false;
+  auto* bench = app.add_subcommand("bench-scene", "time plain DEM on a packing file (periodic)");
+  bench->add_option("packing", bench_path, "packing file: 'N Lx Ly Lz' then 'x y z r' lines")
+      ->required();
+  bench->add_option("--steps", bo.steps, "time steps to run")->capture_default_str();
+  bench->add_option("--mode", bo.mode, "frictionless | mindlin")->capture_default_str();
+  bench->add_option("--threads", bo.threads, "OpenMP threads")->capture_default_str();
+  bench->add_option("--dt", bo.dt, "time step, s (default 0.2 x Rayleigh time of the smallest)");
+  bench->add_flag("--json", bench_json, "print one JSON object");
+  bench->add_flag("--single-grid", single_grid, "one cell grid sized by the largest sphere");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    if (*bench) {
+      bo.multilevel = !single_grid;
+      return bench_scene_main(bench_path, bo, bench_json);
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "tamp: " << e.what() << std::endl;
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,45 @@
+// PFC-style central difference with local non-viscous damping (Cundall 1987):
+//   F_d = F - alpha |F| sign(v),  v(n+1/2) = v(n-1/2) + F_d / m dt,  x(n+1) = x(n) + v(n+1/2) dt
+// applied per component to forces and, where rotation is modelled, to moments.
+#pragma once
+#include <cmath>
+#include <cstdint>
+
+#include "parallel.hpp"
+#include "particles.hpp"
+
+namespace tamp {
+
+inline double damped(double f, double v, double alpha) {
+  const double s = v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0);
+  return f - alpha * std::fabs(f) * s;
+}
+
+template <bool Rotation>
+void integrate(ParticleStore& ps, double dt, double alpha) {
+  const std::int64_t n = ps.n;
+  double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
+  double *vx = ps.vx.data(), *vy = ps.vy.data(), *vz = ps.vz.data();
+  double *wx = ps.wx.data(), *wy = ps.wy.data(), *wz = ps.wz.data();
+  const double *fx = ps.fx.data(), *fy = ps.fy.data(), *fz = ps.fz.data();
+  const double *tx = ps.tx.data(), *ty = ps.ty.data(), *tz = ps.tz.data();
+  const double *im = ps.inv_mass.data(), *ii = ps.inv_inertia.data();
+  TAMP_PARALLEL_FOR
+  for (std::int64_t i = 0; i < n; ++i) {
+    const double a = im[i] * dt;
+    vx[i] += damped(fx[i], vx[i], alpha) * a;
+    vy[i] += damped(fy[i], vy[i], alpha) * a;
+    vz[i] += damped(fz[i], vz[i], alpha) * a;
+    x[i] += vx[i] * dt;
+    y[i] += vy[i] * dt;
+    z[i] += vz[i] * dt;
+    if constexpr (Rotation) {
+      const double b = ii[i] * dt;
+      wx[i] += damped(tx[i], wx[i], alpha) * b;
+      wy[i] += damped(ty[i], wy[i], alpha) * b;
+      wz[i] += damped(tz[i], wz[i], alpha) * b;
+    }
+  }
+}
+
+}  // namespace tamp

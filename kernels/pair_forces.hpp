@@ -1,0 +1,223 @@
+// Pair force kernels, one per contact model, chosen at compile time. Each pays only for what
+// it models: Frictionless has no tangential state, torques or rotation.
+//
+// Time levels (central difference, PFC): positions are at step n, velocities at n - 1/2.
+// The tangential increment uses v(n-1/2) dt, which is exactly the relative displacement of
+// the contact points from step n-1 to n, so half-step and full-step quantities are never
+// mixed (the pitfall LAMMPS fixed with `synchronized_verlet`).
+#pragma once
+#include <cmath>
+#include <cstdint>
+
+#include "aligned.hpp"
+#include "contact_law.hpp"
+#include "pair_list.hpp"
+#include "parallel.hpp"
+#include "particles.hpp"
+
+namespace tamp {
+
+struct Frictionless {
+  static constexpr bool tangential = false, sliding = false;
+  static constexpr const char* name = "frictionless";
+};
+struct MindlinSliding {
+  static constexpr bool tangential = true, sliding = true;
+  static constexpr const char* name = "mindlin_sliding";
+};
+struct MindlinNoSlip {
+  static constexpr bool tangential = true, sliding = false;
+  static constexpr const char* name = "mindlin_noslip";
+};
+
+// Per-pair state and outputs, aligned with the pair list.
+struct PairState {
+  AlignedVector<double> fx, fy, fz;     // contact force on the pair's first member, N
+  AlignedVector<double> tix, tiy, tiz;  // torque on the first member, N m
+  AlignedVector<double> tjx, tjy, tjz;  // torque on the second member, N m
+  AlignedVector<double> fn;             // elastic normal force (0: not touching), N
+  AlignedVector<double> sx, sy, sz;     // tangential spring = tangential force on first, N
+  void resize(std::int64_t npairs, bool tangential) {
+    const std::size_t p = padded_size(static_cast<std::size_t>(npairs));
+    for (auto* a : {&fx, &fy, &fz, &fn}) a->assign(p, 0.0);
+    for (auto* a : {&tix, &tiy, &tiz, &tjx, &tjy, &tjz, &sx, &sy, &sz})
+      a->assign(tangential ? p : 0, 0.0);
+  }
+};
+
+// Kernel-side view of the periodic box: lengths and flags only.
+struct MinImage {
+  double lx, ly, lz;
+  bool px, py, pz;
+  explicit MinImage(const Domain& d)
+      : lx(d.length[0]), ly(d.length[1]), lz(d.length[2]),
+        px(d.periodic[0]), py(d.periodic[1]), pz(d.periodic[2]) {}
+};
+
+// Computes every pair's force and, for Mindlin models, advances its tangential spring.
+template <class Model, bool Viscous = false>
+void pair_forces(const PairList& list, const ParticleStore& ps, const Domain& domain,
+                 const HertzMaterial& mat, double dt, PairState& st) {
+  const std::int64_t np = list.size();
+  const std::int32_t* pi = list.pair_i.data();
+  const std::int32_t* pj = list.pair_j.data();
+  const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data(), *r = ps.radius.data();
+  const double *vx = ps.vx.data(), *vy = ps.vy.data(), *vz = ps.vz.data();
+  const double *wx = ps.wx.data(), *wy = ps.wy.data(), *wz = ps.wz.data();
+  const double* im = ps.inv_mass.data();
+  double *fx = st.fx.data(), *fy = st.fy.data(), *fz = st.fz.data(), *fn_out = st.fn.data();
+  double *tix = st.tix.data(), *tiy = st.tiy.data(), *tiz = st.tiz.data();
+  double *tjx = st.tjx.data(), *tjy = st.tjy.data(), *tjz = st.tjz.data();
+  double *sx = st.sx.data(), *sy = st.sy.data(), *sz = st.sz.data();
+  const MinImage box(domain);
+  const double cn = mat.normal_prefactor(), ct = mat.tangential_prefactor();
+  const double two_estar = 2.0 * mat.effective_modulus(), mu = mat.friction;
+  const double beta_n = mat.normal_damping, beta_t = mat.tangential_damping;
+
+  TAMP_PARALLEL_FOR
+  for (std::int64_t p = 0; p < np; ++p) {
+    const std::int32_t i = pi[p], j = pj[p];
+    double dx = min_image(x[j] - x[i], box.lx, box.px);
+    double dy = min_image(y[j] - y[i], box.ly, box.py);
+    double dz = min_image(z[j] - z[i], box.lz, box.pz);
+    const double rsum = r[i] + r[j];
+    const double d2 = dx * dx + dy * dy + dz * dz;
+    if (d2 >= rsum * rsum) {
+      fx[p] = fy[p] = fz[p] = fn_out[p] = 0.0;
+      if constexpr (Model::tangential) {
+        tix[p] = tiy[p] = tiz[p] = tjx[p] = tjy[p] = tjz[p] = 0.0;
+        sx[p] = sy[p] = sz[p] = 0.0;
+      }
+      continue;
+    }
+    const double d = std::sqrt(d2), inv_d = 1.0 / d;
+    const double nx = dx * inv_d, ny = dy * inv_d, nz = dz * inv_d;  // from i to j
+    const double overlap = rsum - d;
+    const double reff = r[i] * r[j] / rsum;
+    const double sq = std::sqrt(reff * overlap);
+    const double fe = cn * sq * overlap;  // elastic normal force
+    double fn = fe;
+    double m_eff = 0.0;
+    if constexpr (Viscous) m_eff = 1.0 / (im[i] + im[j]);
+    if constexpr (Viscous) {
+      const double vn = (vx[j] - vx[i]) * nx + (vy[j] - vy[i]) * ny + (vz[j] - vz[i]) * nz;
+      fn -= 2.0 * beta_n * std::sqrt(m_eff * two_estar * sq) * vn;  // approaching: vn < 0
+    }
+    double Fx = -fn * nx, Fy = -fn * ny, Fz = -fn * nz;
+    if constexpr (Model::tangential) {
+      const double ci = r[i] - 0.5 * overlap, cj = r[j] - 0.5 * overlap;  // centre to contact
+      // Relative velocity of j's contact point with respect to i's.
+      const double wsx = ci * wx[i] + cj * wx[j], wsy = ci * wy[i] + cj * wy[j],
+                   wsz = ci * wz[i] + cj * wz[j];
+      double ux = vx[j] - vx[i] - (wsy * nz - wsz * ny);
+      double uy = vy[j] - vy[i] - (wsz * nx - wsx * nz);
+      double uz = vz[j] - vz[i] - (wsx * ny - wsy * nx);
+      const double un = ux * nx + uy * ny + uz * nz;
+      ux -= un * nx;
+      uy -= un * ny;
+      uz -= un * nz;
+      // Rotate the stored spring into the current tangent plane, keeping its magnitude.
+      double s_x = sx[p], s_y = sy[p], s_z = sz[p];
+      const double old2 = s_x * s_x + s_y * s_y + s_z * s_z;
+      const double sn = s_x * nx + s_y * ny + s_z * nz;
+      s_x -= sn * nx;
+      s_y -= sn * ny;
+      s_z -= sn * nz;
+      const double new2 = s_x * s_x + s_y * s_y + s_z * s_z;
+      if (new2 > 0.0) {
+        const double scale = std::sqrt(old2 / new2);
+        s_x *= scale;
+        s_y *= scale;
+        s_z *= scale;
+      }
+      const double kt_dt = ct * sq * dt;
+      s_x += kt_dt * ux;
+      s_y += kt_dt * uy;
+      s_z += kt_dt * uz;
+      if constexpr (Model::sliding) {
+        const double cap = mu * fe;
+        const double s2 = s_x * s_x + s_y * s_y + s_z * s_z;
+        if (s2 > cap * cap) {
+          const double scale = cap / std::sqrt(s2);
+          s_x *= scale;
+          s_y *= scale;
+          s_z *= scale;
+        }
+      }
+      sx[p] = s_x;
+      sy[p] = s_y;
+      sz[p] = s_z;
+      double ftx = s_x, fty = s_y, ftz = s_z;
+      if constexpr (Viscous) {
+        const double c = 2.0 * beta_t * std::sqrt(m_eff * ct * sq);
+        ftx += c * ux;
+        fty += c * uy;
+        ftz += c * uz;
+      }
+      Fx += ftx;
+      Fy += fty;
+      Fz += ftz;
+      const double qx = ny * ftz - nz * fty, qy = nz * ftx - nx * ftz, qz = nx * fty - ny * ftx;
+      tix[p] = ci * qx;
+      tiy[p] = ci * qy;
+      tiz[p] = ci * qz;
+      tjx[p] = cj * qx;
+      tjy[p] = cj * qy;
+      tjz[p] = cj * qz;
+    }
+    fx[p] = Fx;
+    fy[p] = Fy;
+    fz[p] = Fz;
+    fn_out[p] = fe;
+  }
+}
+
+// Sums pair forces into particle forces: rows (first member, +) then the transposed list
+// (second member, -), in a fixed order per particle. Overwrites the particle force arrays.
+template <bool Torques>
+void gather_forces(const PairList& list, const PairState& st, ParticleStore& ps) {
+  const std::int64_t n = ps.n;
+  const std::int64_t* rs = list.row_start.data();
+  const std::int64_t* ts = list.trow_start.data();
+  const std::int32_t* tp = list.tpair.data();
+  const double *fx = st.fx.data(), *fy = st.fy.data(), *fz = st.fz.data();
+  const double *tix = st.tix.data(), *tiy = st.tiy.data(), *tiz = st.tiz.data();
+  const double *tjx = st.tjx.data(), *tjy = st.tjy.data(), *tjz = st.tjz.data();
+  double *Fx = ps.fx.data(), *Fy = ps.fy.data(), *Fz = ps.fz.data();
+  double *Tx = ps.tx.data(), *Ty = ps.ty.data(), *Tz = ps.tz.data();
+  TAMP_PARALLEL_FOR
+  for (std::int64_t a = 0; a < n; ++a) {
+    double gx = 0, gy = 0, gz = 0, hx = 0, hy = 0, hz = 0;
+    for (std::int64_t p = rs[a]; p < rs[a + 1]; ++p) {
+      gx += fx[p];
+      gy += fy[p];
+      gz += fz[p];
+      if constexpr (Torques) {
+        hx += tix[p];
+        hy += tiy[p];
+        hz += tiz[p];
+      }
+    }
+    for (std::int64_t k = ts[a]; k < ts[a + 1]; ++k) {
+      const std::int32_t p = tp[k];
+      gx -= fx[p];
+      gy -= fy[p];
+      gz -= fz[p];
+      if constexpr (Torques) {
+        hx += tjx[p];
+        hy += tjy[p];
+        hz += tjz[p];
+      }
+    }
+    Fx[a] = gx;
+    Fy[a] = gy;
+    Fz[a] = gz;
+    if constexpr (Torques) {
+      Tx[a] = hx;
+      Ty[a] = hy;
+      Tz[a] = hz;
+    }
+  }
+}
+
+}  // namespace tamp

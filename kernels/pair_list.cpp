@@ -1,0 +1,272 @@
+#include "pair_list.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+#include <string>
+
+#include "parallel.hpp"
+
+namespace tamp {
+namespace {
+
+struct Level {
+  double rmax = 0.0;
+  std::array<int, 3> nc{1, 1, 1};
+  std::array<double, 3> origin{0, 0, 0}, inv_cell{0, 0, 0};
+  std::vector<std::int64_t> cell_start;  // ncells+1
+  std::vector<std::int32_t> members;     // particle indices sorted by cell
+};
+
+struct Grids {
+  std::vector<Level> levels;
+  std::vector<std::int32_t> level_of;  // per particle
+};
+
+int cell_coord(double v, const Level& L, int d, const Domain& dom) {
+  double t = (v - L.origin[d]) * L.inv_cell[d];
+  int c = static_cast<int>(std::floor(t));
+  if (dom.periodic[d]) {
+    c %= L.nc[d];
+    if (c < 0) c += L.nc[d];
+  } else {
+    c = std::clamp(c, 0, L.nc[d] - 1);
+  }
+  return c;
+}
+
+Grids make_grids(std::int64_t n, const double* x, const double* y, const double* z,
+                 const double* r, const Domain& dom, double skin, const GridOptions& opt) {
+  const double* pos[3] = {x, y, z};
+  double rmax = 0.0, rmin = 1e300;
+  for (std::int64_t i = 0; i < n; ++i) {
+    rmax = std::max(rmax, r[i]);
+    rmin = std::min(rmin, r[i]);
+  }
+  // Level boundaries: (rmax / ratio^(m+1), rmax / ratio^m]; the last level takes the rest.
+  int nlev = 1;
+  if (opt.multilevel) {
+    while (nlev < opt.max_levels && rmax / std::pow(opt.level_ratio, nlev) >= rmin) ++nlev;
+  }
+  Grids g;
+  g.level_of.assign(static_cast<std::size_t>(n), 0);
+  std::vector<double> lev_rmax(nlev, 0.0);
+  for (std::int64_t i = 0; i < n; ++i) {
+    int m = 0;
+    if (nlev > 1) {
+      m = static_cast<int>(std::floor(std::log(rmax / r[i]) / std::log(opt.level_ratio)));
+      m = std::clamp(m, 0, nlev - 1);
+    }
+    g.level_of[i] = m;
+    lev_rmax[m] = std::max(lev_rmax[m], r[i]);
+  }
+  // Extent: periodic dims use the box, others the particles' bounding box.
+  std::array<double, 3> lo, hi;
+  for (int d = 0; d < 3; ++d) {
+    if (dom.periodic[d]) {
+      lo[d] = dom.lo[d];
+      hi[d] = dom.lo[d] + dom.length[d];
+    } else {
+      lo[d] = 1e300;
+      hi[d] = -1e300;
+      for (std::int64_t i = 0; i < n; ++i) {
+        lo[d] = std::min(lo[d], pos[d][i]);
+        hi[d] = std::max(hi[d], pos[d][i]);
+      }
+      if (n == 0) lo[d] = hi[d] = 0.0;
+    }
+  }
+  g.levels.resize(nlev);
+  for (int m = 0; m < nlev; ++m) {
+    Level& L = g.levels[m];
+    L.rmax = lev_rmax[m];
+    double cell = 2.0 * L.rmax + skin;
+    std::int64_t count = 0;
+    for (std::int64_t i = 0; i < n; ++i) count += g.level_of[i] == m;
+    // Never more cells than ~2 per particle of this level: empty cells cost a scan too.
+    for (;;) {
+      std::int64_t total = 1;
+      for (int d = 0; d < 3; ++d) {
+        double ext = hi[d] - lo[d];
+        int c = std::max(1, static_cast<int>(std::floor(ext / cell)));
+        if (dom.periodic[d] && ext < 2.0 * (2.0 * rmax + skin))
+          throw std::runtime_error("periodic box edge " + std::to_string(ext) +
+                                   " m is smaller than twice the cut-off " +
+                                   std::to_string(2.0 * rmax + skin) + " m");
+        L.nc[d] = c;
+        total *= c;
+      }
+      if (total <= std::max<std::int64_t>(2 * count, 27)) break;
+      cell *= 1.25;
+    }
+    for (int d = 0; d < 3; ++d) {
+      L.origin[d] = lo[d];
+      double ext = hi[d] - lo[d];
+      L.inv_cell[d] = ext > 0 ? L.nc[d] / ext : 0.0;
+      if (!dom.periodic[d]) L.inv_cell[d] = ext > 0 ? 1.0 / std::max(cell, ext / L.nc[d]) : 0.0;
+    }
+    const std::int64_t ncells = static_cast<std::int64_t>(L.nc[0]) * L.nc[1] * L.nc[2];
+    L.cell_start.assign(ncells + 1, 0);
+    std::vector<std::int64_t> cell_of;
+    cell_of.reserve(count);
+    std::vector<std::int32_t> who;
+    who.reserve(count);
+    for (std::int64_t i = 0; i < n; ++i) {
+      if (g.level_of[i] != m) continue;
+      int cx = cell_coord(x[i], L, 0, dom), cy = cell_coord(y[i], L, 1, dom),
+          cz = cell_coord(z[i], L, 2, dom);
+      std::int64_t c = (static_cast<std::int64_t>(cz) * L.nc[1] + cy) * L.nc[0] + cx;
+      cell_of.push_back(c);
+      who.push_back(static_cast<std::int32_t>(i));
+      ++L.cell_start[c + 1];
+    }
+    // Counting sort by cell; stable, so members of a cell stay in index order.
+    for (std::int64_t c = 0; c < ncells; ++c) L.cell_start[c + 1] += L.cell_start[c];
+    L.members.resize(who.size());
+    std::vector<std::int64_t> fill(L.cell_start.begin(), L.cell_start.end() - 1);
+    for (std::size_t k = 0; k < who.size(); ++k) L.members[fill[cell_of[k]]++] = who[k];
+  }
+  return g;
+}
+
+// Neighbouring cell coordinates along one axis, without duplicates for small periodic grids.
+int neighbour_cells(int c, int nc, bool periodic, int out[3]) {
+  int k = 0;
+  for (int o = -1; o <= 1; ++o) {
+    int v = c + o;
+    if (periodic) {
+      v = ((v % nc) + nc) % nc;
+    } else if (v < 0 || v >= nc) {
+      continue;
+    }
+    bool dup = false;
+    for (int q = 0; q < k; ++q) dup |= out[q] == v;
+    if (!dup) out[k++] = v;
+  }
+  return k;
+}
+
+template <class Emit>
+void search_particle(std::int32_t p, const Grids& g, const double* x, const double* y,
+                     const double* z, const double* r, const Domain& dom, double skin,
+                     Emit&& emit) {
+  const int lp = g.level_of[p];
+  for (int m = 0; m <= lp; ++m) {
+    const Level& L = g.levels[m];
+    if (L.members.empty()) continue;
+    int cx[3], cy[3], cz[3];
+    int nx = neighbour_cells(cell_coord(x[p], L, 0, dom), L.nc[0], dom.periodic[0], cx);
+    int ny = neighbour_cells(cell_coord(y[p], L, 1, dom), L.nc[1], dom.periodic[1], cy);
+    int nz = neighbour_cells(cell_coord(z[p], L, 2, dom), L.nc[2], dom.periodic[2], cz);
+    for (int a = 0; a < nz; ++a)
+      for (int b = 0; b < ny; ++b)
+        for (int c = 0; c < nx; ++c) {
+          std::int64_t cell = (static_cast<std::int64_t>(cz[a]) * L.nc[1] + cy[b]) * L.nc[0] + cx[c];
+          for (std::int64_t k = L.cell_start[cell]; k < L.cell_start[cell + 1]; ++k) {
+            std::int32_t q = L.members[k];
+            if (m == lp && q <= p) continue;
+            double dx = min_image(x[q] - x[p], dom.length[0], dom.periodic[0]);
+            double dy = min_image(y[q] - y[p], dom.length[1], dom.periodic[1]);
+            double dz = min_image(z[q] - z[p], dom.length[2], dom.periodic[2]);
+            double cut = r[p] + r[q] + skin;
+            if (dx * dx + dy * dy + dz * dz < cut * cut) emit(q);
+          }
+        }
+  }
+}
+
+}  // namespace
+
+void build_pair_list(std::int64_t n, const double* x, const double* y, const double* z,
+                     const double* r, const Domain& dom, double skin, const GridOptions& opt,
+                     PairList& out) {
+  Grids g = make_grids(n, x, y, z, r, dom, skin, opt);
+  out.n_particles = n;
+  out.skin = skin;
+  out.row_start.assign(static_cast<std::size_t>(n + 1), 0);
+  // Two passes (count, then fill) keep the build parallel and its output order fixed.
+  TAMP_HOST_PARALLEL_FOR
+  for (std::int64_t p = 0; p < n; ++p) {
+    std::int64_t c = 0;
+    search_particle(static_cast<std::int32_t>(p), g, x, y, z, r, dom, skin,
+                    [&](std::int32_t) { ++c; });
+    out.row_start[p + 1] = c;
+  }
+  for (std::int64_t p = 0; p < n; ++p) out.row_start[p + 1] += out.row_start[p];
+  const std::int64_t npairs = out.row_start[n];
+  out.pair_i.resize(static_cast<std::size_t>(npairs));
+  out.pair_j.resize(static_cast<std::size_t>(npairs));
+  TAMP_HOST_PARALLEL_FOR
+  for (std::int64_t p = 0; p < n; ++p) {
+    std::int64_t k = out.row_start[p];
+    search_particle(static_cast<std::int32_t>(p), g, x, y, z, r, dom, skin, [&](std::int32_t q) {
+      out.pair_i[k] = static_cast<std::int32_t>(p);
+      out.pair_j[k++] = q;
+    });
+  }
+  // Transposed index: pairs grouped by their second member, in pair order.
+  out.trow_start.assign(static_cast<std::size_t>(n + 1), 0);
+  for (std::int64_t k = 0; k < npairs; ++k) ++out.trow_start[out.pair_j[k] + 1];
+  for (std::int64_t p = 0; p < n; ++p) out.trow_start[p + 1] += out.trow_start[p];
+  out.tpair.resize(static_cast<std::size_t>(npairs));
+  std::vector<std::int64_t> fill(out.trow_start.begin(), out.trow_start.end() - 1);
+  for (std::int64_t k = 0; k < npairs; ++k)
+    out.tpair[fill[out.pair_j[k]]++] = static_cast<std::int32_t>(k);
+}
+
+std::vector<std::pair<std::int32_t, std::int32_t>> brute_force_pairs(
+    std::int64_t n, const double* x, const double* y, const double* z, const double* r,
+    const Domain& dom, double skin) {
+  std::vector<std::pair<std::int32_t, std::int32_t>> pairs;
+  for (std::int64_t i = 0; i < n; ++i)
+    for (std::int64_t j = i + 1; j < n; ++j) {
+      double dx = min_image(x[j] - x[i], dom.length[0], dom.periodic[0]);
+      double dy = min_image(y[j] - y[i], dom.length[1], dom.periodic[1]);
+      double dz = min_image(z[j] - z[i], dom.length[2], dom.periodic[2]);
+      double cut = r[i] + r[j] + skin;
+      if (dx * dx + dy * dy + dz * dz < cut * cut)
+        pairs.emplace_back(static_cast<std::int32_t>(i), static_cast<std::int32_t>(j));
+    }
+  return pairs;
+}
+
+namespace {
+std::uint64_t spread_bits(std::uint64_t v) {
+  v &= 0x1fffff;
+  v = (v | v << 32) & 0x1f00000000ffffULL;
+  v = (v | v << 16) & 0x1f0000ff0000ffULL;
+  v = (v | v << 8) & 0x100f00f00f00f00fULL;
+  v = (v | v << 4) & 0x10c30c30c30c30c3ULL;
+  v = (v | v << 2) & 0x1249249249249249ULL;
+  return v;
+}
+}  // namespace
+
+std::vector<std::int32_t> morton_order(std::int64_t n, const double* x, const double* y,
+                                       const double* z, const Domain& dom, double h) {
+  const double* pos[3] = {x, y, z};
+  std::array<double, 3> lo{};
+  for (int d = 0; d < 3; ++d) {
+    lo[d] = dom.lo[d];
+    if (!dom.periodic[d])
+      for (std::int64_t i = 0; i < n; ++i) lo[d] = std::min(lo[d], pos[d][i]);
+  }
+  std::vector<std::uint64_t> key(static_cast<std::size_t>(n));
+  for (std::int64_t i = 0; i < n; ++i) {
+    std::uint64_t k = 0;
+    for (int d = 0; d < 3; ++d) {
+      double t = std::max(0.0, (pos[d][i] - lo[d]) / h);
+      k |= spread_bits(static_cast<std::uint64_t>(t)) << d;
+    }
+    key[i] = k;
+  }
+  std::vector<std::int32_t> perm(static_cast<std::size_t>(n));
+  std::iota(perm.begin(), perm.end(), 0);
+  std::sort(perm.begin(), perm.end(), [&](std::int32_t a, std::int32_t b) {
+    return key[a] != key[b] ? key[a] < key[b] : a < b;
+  });
+  return perm;
+}
+
+}  // namespace tamp

@@ -1,0 +1,65 @@
+// Verlet pair list in CSR form, built from a multi-level cell grid.
+//
+// Each unordered pair within (r_i + r_j + skin) appears once, in the row of its "owner" (the
+// particle whose search found it). Rows are contiguous so a pair kernel streams through them;
+// the transposed index lists, per particle, the pairs it takes part in as the second member,
+// so forces can be gathered per particle without atomics (deterministic for any thread count).
+//
+// Multi-level grid (Ogarko & Luding 2012): particles are put in size levels (radius ranges of
+// a factor 2); level m has cells of edge >= 2 rmax_m + skin. A particle of level l searches
+// the 27 neighbouring cells of its own level (keeping partners of higher index) and of every
+// coarser level (keeping all). A fine particle never scans a cell sized for the coarsest
+// sphere, so the cost stays O(N) at size ratio 9 instead of O(N * fines per coarse cell).
+#pragma once
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "aligned.hpp"
+
+namespace tamp {
+
+struct Domain {
+  std::array<bool, 3> periodic{false, false, false};
+  std::array<double, 3> lo{0, 0, 0};  // periodic: the cell [lo, lo + length)
+  std::array<double, 3> length{0, 0, 0};
+};
+
+struct PairList {
+  std::int64_t n_particles = 0;
+  std::vector<std::int64_t> row_start;       // n+1
+  AlignedVector<std::int32_t> pair_i, pair_j;
+  std::vector<std::int64_t> trow_start;      // n+1
+  std::vector<std::int32_t> tpair;           // pair indices, grouped by second member
+  double skin = 0.0;
+  std::int64_t size() const { return static_cast<std::int64_t>(pair_j.size()); }
+};
+
+struct GridOptions {
+  bool multilevel = true;  // false: one grid sized by the largest sphere (for benchmarks)
+  double level_ratio = 2.0;
+  int max_levels = 6;
+};
+
+// Builds the pair list for positions x,y,z and radii r. Throws std::runtime_error when a
+// periodic box is too small for the cut-off (L < 2 (2 rmax + skin)).
+void build_pair_list(std::int64_t n, const double* x, const double* y, const double* z,
+                     const double* r, const Domain& domain, double skin,
+                     const GridOptions& options, PairList& out);
+
+// Reference O(N^2) search with the same criterion, for tests.
+std::vector<std::pair<std::int32_t, std::int32_t>> brute_force_pairs(
+    std::int64_t n, const double* x, const double* y, const double* z, const double* r,
+    const Domain& domain, double skin);
+
+// Permutation that sorts particles along a Morton curve of cells of edge h.
+std::vector<std::int32_t> morton_order(std::int64_t n, const double* x, const double* y,
+                                       const double* z, const Domain& domain, double h);
+
+inline double min_image(double d, double length, bool periodic) {
+  if (!periodic) return d;
+  return d - length * std::floor(d / length + 0.5);
+}
+
+}  // namespace tamp

@@ -1,0 +1,68 @@
+// Loop and reduction helpers shared by all kernels.
+//
+// Determinism: results must not depend on the number of threads. Every kernel writes only
+// its own slot (pair, particle or block), and every reduction sums fixed-size blocks whose
+// boundaries do not depend on the thread count, then adds the block sums serially.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#if defined(TAMP_OFFLOAD)
+#define TAMP_PRAGMA(x) _Pragma(#x)
+#define TAMP_PARALLEL_FOR TAMP_PRAGMA(omp target teams distribute parallel for)
+#elif defined(_OPENMP)
+#define TAMP_PRAGMA(x) _Pragma(#x)
+#define TAMP_PARALLEL_FOR TAMP_PRAGMA(omp parallel for schedule(static))
+#else
+#define TAMP_PARALLEL_FOR
+#endif
+
+#if defined(_OPENMP)
+#define TAMP_HOST_PARALLEL_FOR _Pragma("omp parallel for schedule(static)")
+#else
+#define TAMP_HOST_PARALLEL_FOR
+#endif
+
+namespace tamp {
+
+inline constexpr std::int64_t kReduceBlock = 2048;
+
+// Deterministic sum of f(i) over [0, n) for a value type with += (double or small struct).
+template <class T, class F>
+T block_sum(std::int64_t n, F&& f) {
+  const std::int64_t nb = (n + kReduceBlock - 1) / kReduceBlock;
+  std::vector<T> partial(static_cast<std::size_t>(nb > 0 ? nb : 1), T{});
+  TAMP_HOST_PARALLEL_FOR
+  for (std::int64_t b = 0; b < nb; ++b) {
+    T s{};
+    const std::int64_t e = (b + 1) * kReduceBlock < n ? (b + 1) * kReduceBlock : n;
+    for (std::int64_t i = b * kReduceBlock; i < e; ++i) s += f(i);
+    partial[static_cast<std::size_t>(b)] = s;
+  }
+  T total{};
+  for (std::int64_t b = 0; b < nb; ++b) total += partial[static_cast<std::size_t>(b)];
+  return total;
+}
+
+// Deterministic max of f(i) over [0, n).
+template <class F>
+double block_max(std::int64_t n, F&& f) {
+  const std::int64_t nb = (n + kReduceBlock - 1) / kReduceBlock;
+  std::vector<double> partial(static_cast<std::size_t>(nb > 0 ? nb : 1), 0.0);
+  TAMP_HOST_PARALLEL_FOR
+  for (std::int64_t b = 0; b < nb; ++b) {
+    double s = 0.0;
+    const std::int64_t e = (b + 1) * kReduceBlock < n ? (b + 1) * kReduceBlock : n;
+    for (std::int64_t i = b * kReduceBlock; i < e; ++i) {
+      double v = f(i);
+      s = v > s ? v : s;
+    }
+    partial[static_cast<std::size_t>(b)] = s;
+  }
+  double m = 0.0;
+  for (double v : partial) m = v > m ? v : m;
+  return m;
+}
+
+}  // namespace tamp

@@ -1,0 +1,82 @@
+// Six axis-aligned planar walls: frictionless Hertz contacts with R* = R of the sphere (a wall
+// of the particles' material with R -> infinity, as PFC does). Walls are smooth platens: they
+// carry no tangential spring, so the probe's lateral walls never restrain lateral expansion.
+#pragma once
+#include <array>
+#include <cmath>
+#include <cstdint>
+
+#include "aligned.hpp"
+#include "contact_law.hpp"
+#include "parallel.hpp"
+#include "particles.hpp"
+
+namespace tamp {
+
+// Wall k: axis k / 2, lower wall when k is even. Its inward normal is +e (lower) or -e (upper).
+struct WallSet {
+  std::array<double, 6> position{};  // m
+  std::array<double, 6> velocity{};  // m/s, set by the servo each step
+  double length(int axis) const { return position[2 * axis + 1] - position[2 * axis]; }
+  double area(int k) const {
+    const int a = k / 2;
+    return length((a + 1) % 3) * length((a + 2) % 3);
+  }
+  double volume() const { return length(0) * length(1) * length(2); }
+};
+
+// Particles close enough to a wall to touch it before the next pair-list rebuild.
+inline void wall_candidates(const ParticleStore& ps, const WallSet& w, double skin,
+                            AlignedVector<std::int32_t>& out) {
+  out.clear();
+  const double* pos[3] = {ps.x.data(), ps.y.data(), ps.z.data()};
+  for (std::int64_t i = 0; i < ps.n; ++i) {
+    bool near = false;
+    for (int a = 0; a < 3; ++a) {
+      near |= pos[a][i] - w.position[2 * a] < ps.radius[i] + skin;
+      near |= w.position[2 * a + 1] - pos[a][i] < ps.radius[i] + skin;
+    }
+    if (near) out.push_back(static_cast<std::int32_t>(i));
+  }
+}
+
+// Adds wall forces to the particles (call after gather_forces) and stores, per candidate and
+// wall, the normal force magnitude and the centre-to-wall distance (for stresses).
+template <bool Viscous = false>
+void wall_forces(const AlignedVector<std::int32_t>& cand, const WallSet& w,
+                 const HertzMaterial& mat, ParticleStore& ps, double* wall_fn, double* wall_gap) {
+  const std::int64_t nc = static_cast<std::int64_t>(cand.size());
+  const std::int32_t* c = cand.data();
+  double* pos[3] = {ps.x.data(), ps.y.data(), ps.z.data()};
+  double* vel[3] = {ps.vx.data(), ps.vy.data(), ps.vz.data()};
+  double* frc[3] = {ps.fx.data(), ps.fy.data(), ps.fz.data()};
+  const double* r = ps.radius.data();
+  const double* im = ps.inv_mass.data();
+  const double cn = mat.normal_prefactor(), two_estar = 2.0 * mat.effective_modulus();
+  const double beta = mat.normal_damping;
+  TAMP_PARALLEL_FOR
+  for (std::int64_t k = 0; k < nc; ++k) {
+    const std::int32_t i = c[k];
+    for (int wk = 0; wk < 6; ++wk) {
+      const int a = wk / 2;
+      const double sign = (wk % 2 == 0) ? 1.0 : -1.0;  // inward normal
+      const double gap = sign * (pos[a][i] - w.position[wk]);
+      const double overlap = r[i] - gap;
+      double fe = 0.0;
+      if (overlap > 0.0) {
+        const double sq = std::sqrt(r[i] * overlap);
+        fe = cn * sq * overlap;
+        double f = fe;
+        if constexpr (Viscous) {
+          const double vn = sign * (vel[a][i] - w.velocity[wk]);  // > 0: moving away
+          f -= 2.0 * beta * std::sqrt(two_estar * sq / im[i]) * vn;
+        }
+        frc[a][i] += sign * f;
+      }
+      wall_fn[6 * k + wk] = fe;
+      wall_gap[6 * k + wk] = gap;
+    }
+  }
+}
+
+}  // namespace tamp

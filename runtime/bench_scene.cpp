@@ -1,0 +1,57 @@
+#include "runtime/bench_scene.hpp"
+
+#include <chrono>
+#include <omp.h>
+#include <stdexcept>
+
+namespace tamp {
+
+Scene scene_from_packing(const Packing& p, ContactModel model, double skin) {
+  Scene s;
+  s.ps.resize(static_cast<std::int64_t>(p.size()));
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    s.ps.x[i] = p.x[i];
+    s.ps.y[i] = p.y[i];
+    s.ps.z[i] = p.z[i];
+    s.ps.set_sphere(static_cast<std::int64_t>(i), p.r[i], s.density);
+  }
+  s.domain.periodic = {true, true, true};
+  s.domain.length = p.box;
+  s.skin = skin;
+  s.set_model(model);
+  return s;
+}
+
+BenchResult run_bench_scene(const Packing& p, const BenchOptions& o) {
+  if (o.mode != "frictionless" && o.mode != "mindlin")
+    throw std::runtime_error("--mode must be frictionless or mindlin, got '" + o.mode + "'");
+  if (o.steps < 0) throw std::runtime_error("--steps must be >= 0");
+  if (o.threads < 1) throw std::runtime_error("--threads must be >= 1");
+  omp_set_num_threads(o.threads);
+  double rmin = 1e300, rsum = 0.0;
+  for (double r : p.r) rmin = std::min(rmin, r), rsum += r;
+  const double skin = o.skin_factor * 2.0 * rsum / static_cast<double>(p.size());
+  const ContactModel model =
+      o.mode == "frictionless" ? ContactModel::Frictionless : ContactModel::MindlinNoSlip;
+  Scene s = scene_from_packing(p, model, skin);
+  s.grid.multilevel = o.multilevel;
+  s.dt = o.dt > 0 ? o.dt : 0.2 * rayleigh_time(rmin, s.density, s.material.shear_modulus,
+                                               s.material.poisson_ratio);
+  s.rebuild();
+  s.compute_forces();
+  BenchResult r;
+  r.n = s.ps.n;
+  r.dt = s.dt;
+  r.contacts = count_contacts(s);
+  r.stress = love_weber_stress(s, false);
+  const auto t0 = std::chrono::steady_clock::now();
+  for (long k = 0; k < o.steps; ++k) s.step();
+  const auto t1 = std::chrono::steady_clock::now();
+  r.wall_s = std::chrono::duration<double>(t1 - t0).count();
+  r.steps = o.steps;
+  r.rebuilds = s.rebuilds;
+  r.particle_steps_per_s = r.wall_s > 0 ? static_cast<double>(r.n) * o.steps / r.wall_s : 0.0;
+  return r;
+}
+
+}  // namespace tamp

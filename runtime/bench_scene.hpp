@@ -1,0 +1,32 @@
+// `tamp bench-scene`: plain DEM on a packing file in a periodic box, timed.
+#pragma once
+#include <string>
+
+#include "runtime/packing.hpp"
+#include "runtime/scene.hpp"
+
+namespace tamp {
+
+struct BenchOptions {
+  long steps = 1000;
+  std::string mode = "frictionless";  // frictionless | mindlin (no sliding)
+  int threads = 1;
+  double dt = 0.0;                     // 0: 0.2 x Rayleigh time of the smallest sphere
+  double skin_factor = 0.1;            // skin = factor x mean diameter (as the peer scripts)
+  bool multilevel = true;
+};
+
+struct BenchResult {
+  double particle_steps_per_s = 0.0;
+  long contacts = 0;   // at step 0
+  Mat3 stress{};       // Love-Weber at step 0, Pa, compression positive
+  double dt = 0.0;
+  long steps = 0, rebuilds = 0, n = 0;
+  double wall_s = 0.0;
+};
+
+// The scene the paper's material gives a packing: G = 29 GPa, nu = 0.15, rho = 2650, periodic.
+Scene scene_from_packing(const Packing& p, ContactModel model, double skin);
+BenchResult run_bench_scene(const Packing& p, const BenchOptions& o);
+
+}  // namespace tamp

@@ -1,0 +1,392 @@
+#include "runtime/scene.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "kernels/integrate.hpp"
+#include "kernels/parallel.hpp"
+
+namespace tamp {
+
+const char* model_name(ContactModel m) {
+  switch (m) {
+    case ContactModel::Frictionless: return "frictionless";
+    case ContactModel::MindlinSliding: return "mindlin_sliding";
+    case ContactModel::MindlinNoSlip: return "mindlin_noslip";
+  }
+  return "?";
+}
+
+namespace {
+struct History {
+  std::uint64_t key;
+  double s[3];  // tangential force on the member of lower id
+};
+std::uint64_t pair_key(std::int32_t a, std::int32_t b) {
+  const auto lo = static_cast<std::uint64_t>(std::min(a, b));
+  const auto hi = static_cast<std::uint64_t>(std::max(a, b));
+  return lo << 32 | hi;
+}
+}  // namespace
+
+double Scene::volume() const {
+  double v = 1.0;
+  for (int a = 0; a < 3; ++a) v *= domain.periodic[a] ? domain.length[a] : walls.length(a);
+  return v;
+}
+
+void Scene::zero_velocities() {
+  for (auto* a : {&ps.vx, &ps.vy, &ps.vz, &ps.wx, &ps.wy, &ps.wz})
+    std::fill(a->begin(), a->end(), 0.0);
+}
+
+void Scene::set_model(ContactModel m) {
+  model = m;
+  if (tangential()) rotation = true;
+  if (tangential() && !state_tangential_) {
+    // Springs start at zero: the probe switches models on a prepared, frictionless sample.
+    const std::int64_t np = list.size();
+    for (auto* a : {&state.tix, &state.tiy, &state.tiz, &state.tjx, &state.tjy, &state.tjz,
+                    &state.sx, &state.sy, &state.sz})
+      a->assign(padded_size(static_cast<std::size_t>(np)), 0.0);
+    state_tangential_ = true;
+  }
+}
+
+void Scene::rebuild() {
+  // 1. Tangential history, keyed by the user's particle ids so it survives reordering.
+  std::vector<History> hist;
+  if (built_ && state_tangential_) {
+    for (std::int64_t p = 0; p < list.size(); ++p) {
+      if (state.fn[p] <= 0.0) continue;
+      const std::int32_t i = list.pair_i[p], j = list.pair_j[p];
+      const double sign = ps.id[i] < ps.id[j] ? 1.0 : -1.0;
+      hist.push_back({pair_key(ps.id[i], ps.id[j]),
+                      {sign * state.sx[p], sign * state.sy[p], sign * state.sz[p]}});
+    }
+    std::sort(hist.begin(), hist.end(),
+              [](const History& a, const History& b) { return a.key < b.key; });
+  }
+  // 2. Wrap periodic coordinates into the primary cell.
+  double* pos[3] = {ps.x.data(), ps.y.data(), ps.z.data()};
+  for (int a = 0; a < 3; ++a) {
+    if (!domain.periodic[a]) continue;
+    const double lo = domain.lo[a], L = domain.length[a];
+    for (std::int64_t i = 0; i < ps.n; ++i) {
+      double t = pos[a][i] - lo;
+      t -= L * std::floor(t / L);
+      if (t >= L) t -= L;
+      pos[a][i] = lo + t;
+    }
+  }
+  // 3. Reorder along a Morton curve so neighbours are near in memory.
+  if (reorder_every > 0 && rebuilds % reorder_every == 0) {
+    double rmean = 0.0;
+    for (std::int64_t i = 0; i < ps.n; ++i) rmean += ps.radius[i];
+    rmean = ps.n > 0 ? rmean / ps.n : 1.0;
+    Domain d = domain;
+    for (int a = 0; a < 3; ++a)
+      if (!domain.periodic[a]) d.lo[a] = has_walls ? walls.position[2 * a] : 0.0;
+    ps.permute(morton_order(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), d, 4.0 * rmean));
+  }
+  // 4. Pair list and per-pair state.
+  build_pair_list(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain, skin,
+                  grid, list);
+  state.resize(list.size(), state_tangential_);
+  if (!hist.empty()) {
+    for (std::int64_t p = 0; p < list.size(); ++p) {
+      const std::int32_t i = list.pair_i[p], j = list.pair_j[p];
+      const std::uint64_t k = pair_key(ps.id[i], ps.id[j]);
+      auto it = std::lower_bound(hist.begin(), hist.end(), k,
+                                 [](const History& h, std::uint64_t v) { return h.key < v; });
+      if (it == hist.end() || it->key != k) continue;
+      const double sign = ps.id[i] < ps.id[j] ? 1.0 : -1.0;
+      state.sx[p] = sign * it->s[0];
+      state.sy[p] = sign * it->s[1];
+      state.sz[p] = sign * it->s[2];
+      state.fn[p] = 1.0;  // marks "was touching"; recomputed by the next force pass
+    }
+  }
+  // 5. Wall candidates and the reference state for the displacement check.
+  if (has_walls) wall_candidates(ps, walls, skin, wall_cand);
+  else wall_cand.clear();
+  wall_fn.assign(6 * wall_cand.size(), 0.0);
+  wall_gap.assign(6 * wall_cand.size(), 0.0);
+  x0_ = ps.x;
+  y0_ = ps.y;
+  z0_ = ps.z;
+  walls0_ = walls;
+  built_ = true;
+  ++rebuilds;
+}
+
+bool Scene::needs_rebuild() const {
+  if (!built_ || x0_.size() != ps.x.size()) return true;
+  const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
+  const double *x0 = x0_.data(), *y0 = y0_.data(), *z0 = z0_.data();
+  const double d2 = block_max(ps.n, [&](std::int64_t i) {
+    const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
+    return dx * dx + dy * dy + dz * dz;
+  });
+  double wmax = 0.0;
+  if (has_walls)
+    for (int k = 0; k < 6; ++k)
+      wmax = std::max(wmax, std::fabs(walls.position[k] - walls0_.position[k]));
+  return std::max(std::sqrt(d2), wmax) > 0.5 * skin;
+}
+
+void Scene::compute_forces() {
+  const bool visc = material.normal_damping > 0.0 || material.tangential_damping > 0.0;
+  switch (model) {
+    case ContactModel::Frictionless:
+      if (visc) pair_forces<Frictionless, true>(list, ps, domain, material, dt, state);
+      else pair_forces<Frictionless, false>(list, ps, domain, material, dt, state);
+      break;
+    case ContactModel::MindlinSliding:
+      if (visc) pair_forces<MindlinSliding, true>(list, ps, domain, material, dt, state);
+      else pair_forces<MindlinSliding, false>(list, ps, domain, material, dt, state);
+      break;
+    case ContactModel::MindlinNoSlip:
+      if (visc) pair_forces<MindlinNoSlip, true>(list, ps, domain, material, dt, state);
+      else pair_forces<MindlinNoSlip, false>(list, ps, domain, material, dt, state);
+      break;
+  }
+  if (tangential()) gather_forces<true>(list, state, ps);
+  else gather_forces<false>(list, state, ps);
+  if (has_walls && !wall_cand.empty()) {
+    if (visc) wall_forces<true>(wall_cand, walls, material, ps, wall_fn.data(), wall_gap.data());
+    else wall_forces<false>(wall_cand, walls, material, ps, wall_fn.data(), wall_gap.data());
+  }
+}
+
+void Scene::step() {
+  if (needs_rebuild()) rebuild();
+  compute_forces();
+  if (rotation) integrate<true>(ps, dt, local_damping);
+  else integrate<false>(ps, dt, local_damping);
+  if (has_walls)
+    for (int k = 0; k < 6; ++k) walls.position[k] += walls.velocity[k] * dt;
+  ++step_count;
+  time += dt;
+}
+
+// ---------------------------------------------------------------------------------------
+namespace {
+struct Sum3 {
+  double a = 0, b = 0, c = 0;
+  Sum3& operator+=(const Sum3& o) {
+    a += o.a;
+    b += o.b;
+    c += o.c;
+    return *this;
+  }
+};
+struct Sum9 {
+  double m[9] = {};
+  Sum9& operator+=(const Sum9& o) {
+    for (int k = 0; k < 9; ++k) m[k] += o.m[k];
+    return *this;
+  }
+};
+}  // namespace
+
+std::int64_t count_contacts(const Scene& s) {
+  const double* fn = s.state.fn.data();
+  return static_cast<std::int64_t>(
+      block_sum<double>(s.list.size(), [&](std::int64_t p) { return fn[p] > 0.0 ? 1.0 : 0.0; }));
+}
+
+double kinetic_energy(const Scene& s) {
+  const ParticleStore& ps = s.ps;
+  return block_sum<double>(ps.n, [&](std::int64_t i) {
+    double e = 0.5 * (ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i] + ps.vz[i] * ps.vz[i]) /
+               ps.inv_mass[i];
+    if (s.rotation)
+      e += 0.5 * (ps.wx[i] * ps.wx[i] + ps.wy[i] * ps.wy[i] + ps.wz[i] * ps.wz[i]) /
+           ps.inv_inertia[i];
+    return e;
+  });
+}
+
+double elastic_energy(const Scene& s) {
+  // Hertz: U = (2/5) Fn delta; tangential spring: |Ft|^2 / (2 kt).
+  const ParticleStore& ps = s.ps;
+  const MinImage box(s.domain);
+  const HertzMaterial& m = s.material;
+  double e = block_sum<double>(s.list.size(), [&](std::int64_t p) {
+    const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
+    const double dx = min_image(ps.x[j] - ps.x[i], box.lx, box.px);
+    const double dy = min_image(ps.y[j] - ps.y[i], box.ly, box.py);
+    const double dz = min_image(ps.z[j] - ps.z[i], box.lz, box.pz);
+    const double ov = ps.radius[i] + ps.radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz);
+    if (ov <= 0.0) return 0.0;
+    const double reff = effective_radius(ps.radius[i], ps.radius[j]);
+    double u = 0.4 * hertz_normal_force(m, reff, ov) * ov;
+    if (s.tangential() && !s.state.sx.empty()) {
+      const double kt = mindlin_tangential_stiffness(m, reff, ov);
+      u += 0.5 * (s.state.sx[p] * s.state.sx[p] + s.state.sy[p] * s.state.sy[p] +
+                  s.state.sz[p] * s.state.sz[p]) / kt;
+    }
+    return u;
+  });
+  if (s.has_walls) {
+    const std::int64_t nc = static_cast<std::int64_t>(s.wall_cand.size());
+    e += block_sum<double>(nc, [&](std::int64_t k) {
+      const std::int32_t i = s.wall_cand[k];
+      double u = 0.0;
+      for (int w = 0; w < 6; ++w) {
+        const int a = w / 2;
+        const double pos = a == 0 ? ps.x[i] : (a == 1 ? ps.y[i] : ps.z[i]);
+        const double gap = (w % 2 == 0 ? 1.0 : -1.0) * (pos - s.walls.position[w]);
+        const double ov = ps.radius[i] - gap;
+        if (ov > 0.0) u += 0.4 * hertz_normal_force(m, ps.radius[i], ov) * ov;
+      }
+      return u;
+    });
+  }
+  return e;
+}
+
+double unbalanced_ratio(const Scene& s) {
+  const ParticleStore& ps = s.ps;
+  const double net = block_sum<double>(ps.n, [&](std::int64_t i) {
+    return std::sqrt(ps.fx[i] * ps.fx[i] + ps.fy[i] * ps.fy[i] + ps.fz[i] * ps.fz[i]);
+  });
+  const PairState& st = s.state;
+  Sum3 c = block_sum<Sum3>(s.list.size(), [&](std::int64_t p) {
+    if (st.fn[p] <= 0.0) return Sum3{};
+    return Sum3{std::sqrt(st.fx[p] * st.fx[p] + st.fy[p] * st.fy[p] + st.fz[p] * st.fz[p]), 1.0,
+                0.0};
+  });
+  Sum3 w = block_sum<Sum3>(static_cast<std::int64_t>(s.wall_fn.size()), [&](std::int64_t k) {
+    return s.wall_fn[k] > 0.0 ? Sum3{s.wall_fn[k], 1.0, 0.0} : Sum3{};
+  });
+  const double ncontacts = c.b + w.b;
+  if (ps.n == 0 || ncontacts == 0.0) return 0.0;
+  const double mean_contact = (c.a + w.a) / ncontacts;
+  return (net / ps.n) / mean_contact;
+}
+
+Mat3 love_weber_stress(const Scene& s, bool include_walls) {
+  const ParticleStore& ps = s.ps;
+  const PairState& st = s.state;
+  const MinImage box(s.domain);
+  Sum9 t = block_sum<Sum9>(s.list.size(), [&](std::int64_t p) {
+    Sum9 r;
+    if (st.fn[p] <= 0.0) return r;
+    const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
+    const double l[3] = {min_image(ps.x[j] - ps.x[i], box.lx, box.px),
+                         min_image(ps.y[j] - ps.y[i], box.ly, box.py),
+                         min_image(ps.z[j] - ps.z[i], box.lz, box.pz)};
+    const double f[3] = {-st.fx[p], -st.fy[p], -st.fz[p]};  // force on j
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) r.m[3 * a + b] = f[a] * l[b];
+    return r;
+  });
+  if (include_walls && s.has_walls) {
+    Sum9 w = block_sum<Sum9>(static_cast<std::int64_t>(s.wall_fn.size()), [&](std::int64_t k) {
+      Sum9 r;
+      const int a = static_cast<int>(k % 6) / 2;
+      // Branch from the centre to the wall plane (gap) times the wall's normal force.
+      if (s.wall_fn[k] > 0.0) r.m[4 * a] = s.wall_fn[k] * s.wall_gap[k];
+      return r;
+    });
+    t += w;
+  }
+  const double v = s.volume();
+  Mat3 out{};
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) out[a][b] = t.m[3 * a + b] / v;
+  return out;
+}
+
+std::array<double, 6> wall_forces_total(const Scene& s) {
+  std::array<double, 6> out{};
+  if (!s.has_walls) return out;
+  const std::int64_t nc = static_cast<std::int64_t>(s.wall_cand.size());
+  for (int w = 0; w < 6; ++w)
+    out[w] = block_sum<double>(nc, [&](std::int64_t k) { return s.wall_fn[6 * k + w]; });
+  return out;
+}
+
+std::vector<std::int32_t> contacts_per_particle(const Scene& s) {
+  std::vector<std::int32_t> z(static_cast<std::size_t>(s.ps.n), 0);
+  for (std::int64_t p = 0; p < s.list.size(); ++p)
+    if (s.state.fn[p] > 0.0) {
+      ++z[s.list.pair_i[p]];
+      ++z[s.list.pair_j[p]];
+    }
+  return z;
+}
+
+double critical_time_step(const Scene& s) {
+  const ParticleStore& ps = s.ps;
+  const MinImage box(s.domain);
+  const std::int64_t n = ps.n;
+  std::vector<double> kn(static_cast<std::size_t>(n), 0.0), kt(static_cast<std::size_t>(n), 0.0),
+      kr(static_cast<std::size_t>(n), 0.0);
+  for (std::int64_t p = 0; p < s.list.size(); ++p) {
+    const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
+    const double dx = min_image(ps.x[j] - ps.x[i], box.lx, box.px);
+    const double dy = min_image(ps.y[j] - ps.y[i], box.ly, box.py);
+    const double dz = min_image(ps.z[j] - ps.z[i], box.lz, box.pz);
+    const double ov = ps.radius[i] + ps.radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz);
+    if (ov <= 0.0) continue;
+    const double reff = effective_radius(ps.radius[i], ps.radius[j]);
+    const double k = hertz_normal_stiffness(s.material, reff, ov);
+    kn[i] += k;
+    kn[j] += k;
+    if (s.tangential()) {
+      const double t = mindlin_tangential_stiffness(s.material, reff, ov);
+      kt[i] += t;
+      kt[j] += t;
+      kr[i] += t * ps.radius[i] * ps.radius[i];
+      kr[j] += t * ps.radius[j] * ps.radius[j];
+    }
+  }
+  for (std::size_t k = 0; k < s.wall_cand.size(); ++k)
+    for (int w = 0; w < 6; ++w) {
+      const std::int32_t i = s.wall_cand[k];
+      const double ov = ps.radius[i] - s.wall_gap[6 * k + w];
+      if (ov > 0.0) kn[i] += hertz_normal_stiffness(s.material, ps.radius[i], ov);
+    }
+  double dt = 1e300;
+  for (std::int64_t i = 0; i < n; ++i) {
+    const double k = kn[i] + kt[i];
+    if (k > 0.0) dt = std::min(dt, std::sqrt(1.0 / (ps.inv_mass[i] * k)));
+    if (kr[i] > 0.0) dt = std::min(dt, std::sqrt(1.0 / (ps.inv_inertia[i] * kr[i])));
+  }
+  return dt;
+}
+
+void stability_guard(const Scene& s) {
+  const ParticleStore& ps = s.ps;
+  double rmin = 1e300;
+  for (std::int64_t i = 0; i < ps.n; ++i) rmin = std::min(rmin, ps.radius[i]);
+  const double bad = block_max(ps.n, [&](std::int64_t i) {
+    const double v[6] = {ps.x[i], ps.y[i], ps.z[i], ps.vx[i], ps.vy[i], ps.vz[i]};
+    for (double q : v)
+      if (!std::isfinite(q)) return 1e300;
+    return std::sqrt(ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i] + ps.vz[i] * ps.vz[i]);
+  });
+  std::ostringstream msg;
+  if (bad >= 1e300) {
+    msg << "non-finite particle state at step " << s.step_count
+        << ": the integration diverged (likely cause: time step " << s.dt
+        << " s above the critical step)";
+    throw InstabilityError(msg.str());
+  }
+  // A dense packing near equilibrium never moves a sphere by a tenth of the smallest radius
+  // in one step; when it does, the integration is unstable.
+  if (bad * s.dt > 0.1 * rmin) {
+    const double dtc = critical_time_step(s);
+    msg << "velocity blow-up at step " << s.step_count << ": a particle moved "
+        << bad * s.dt / rmin << " of the smallest radius in one step (time step " << s.dt
+        << " s, critical estimate " << dtc << " s";
+    msg << (s.dt > dtc ? "; likely cause: time step above critical)" : ")");
+    throw InstabilityError(msg.str());
+  }
+}
+
+}  // namespace tamp

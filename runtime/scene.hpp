@@ -1,0 +1,90 @@
+// The scene: particles, boundary (six walls and/or periodic axes), material, contact state and
+// the shared time loop. Protocols (relax, compress, probe) drive it by setting wall velocities,
+// the contact model and damping, and calling step().
+#pragma once
+#include <array>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "kernels/pair_forces.hpp"
+#include "kernels/pair_list.hpp"
+#include "kernels/particles.hpp"
+#include "kernels/walls.hpp"
+
+namespace tamp {
+
+enum class ContactModel { Frictionless, MindlinSliding, MindlinNoSlip };
+const char* model_name(ContactModel m);
+
+using Mat3 = std::array<std::array<double, 3>, 3>;
+
+// Thrown by the stability guard; the message names the likely cause.
+struct InstabilityError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+struct Scene {
+  ParticleStore ps;
+  Domain domain;          // periodic axes and their lengths
+  bool has_walls = false; // six planar walls on the non-periodic axes
+  WallSet walls;
+  HertzMaterial material;
+  double density = 2650.0;  // kg/m^3
+  ContactModel model = ContactModel::Frictionless;
+  bool rotation = false;    // integrate angular velocity (automatic for Mindlin models)
+  double dt = 0.0;          // s
+  double local_damping = 0.0;
+  double skin = 0.0;        // m, pair-list skin
+  GridOptions grid;
+  int reorder_every = 10;   // reorder the store in Morton order every this many rebuilds (0: never)
+
+  PairList list;
+  PairState state;
+  AlignedVector<std::int32_t> wall_cand;
+  std::vector<double> wall_fn, wall_gap;  // per candidate x 6 walls
+
+  std::int64_t step_count = 0;
+  double time = 0.0;
+  std::int64_t rebuilds = 0;
+
+  // Builds contact detection from scratch (keeps tangential history keyed by particle ids).
+  void rebuild();
+  // Switches the contact model; tangential springs start at zero when they are first needed.
+  void set_model(ContactModel m);
+  // Contact forces and torques at the current positions (pairs, then walls).
+  void compute_forces();
+  // One time step: rebuild if needed, forces, integration, wall motion.
+  void step();
+  bool needs_rebuild() const;
+
+  bool tangential() const { return model != ContactModel::Frictionless; }
+  double volume() const;  // box volume from the walls and periodic lengths, m^3
+  void zero_velocities();
+
+ private:
+  AlignedVector<double> x0_, y0_, z0_;
+  WallSet walls0_;
+  bool built_ = false;
+  bool state_tangential_ = false;
+};
+
+// ---- Reductions (deterministic for any thread count) ----
+std::int64_t count_contacts(const Scene& s);  // particle-particle pairs with overlap > 0
+double kinetic_energy(const Scene& s);        // J, translational + rotational
+double elastic_energy(const Scene& s);        // J, Hertz normal (+ tangential springs)
+// Mean |net force| over particles / mean |contact force| over contacts (PFC's definition).
+double unbalanced_ratio(const Scene& s);
+// Love-Weber stress, compression positive, Pa: (1/V) sum over contacts of f (x) branch.
+Mat3 love_weber_stress(const Scene& s, bool include_walls);
+// Normal force on each wall from the particles, N (positive: pushed outwards).
+std::array<double, 6> wall_forces_total(const Scene& s);
+// Per particle: number of particle-particle contacts (overlap > 0), in store order.
+std::vector<std::int32_t> contacts_per_particle(const Scene& s);
+// Critical time step: min over particles of sqrt(m / sum k) (and sqrt(I / sum kt c^2)), s.
+double critical_time_step(const Scene& s);
+// Checks for non-finite state and velocity blow-up; throws InstabilityError naming the cause.
+void stability_guard(const Scene& s);
+
+}  // namespace tamp
