@@ -1,0 +1,42 @@
+// HDF5 result file (contract, see docs/DESIGN "HDF5 result file"):
+//   root attributes   tamp_version, git_commit, config (strings)
+//   /results          scalar double attributes and string attributes (JSON-summary names, units)
+//   /particles        x, y, z, radius (m, double), fraction (int32: 0 coarse, 1 fines)
+//   /contacts         i, j (int32), normal_force (N), tangential_force (N, n x 3)
+//   /history          one 1-D double dataset per column, all the same length
+//   /psd              optional 1-D double datasets (e.g. diameter, passing)
+//   /xdmf/polyvertex  int32 0..n-1: explicit Polyvertex connectivity, only for ParaView
+// Next to PATH, write_result puts PATH with extension .xdmf: an XDMF 3 file over /particles.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace tamp {
+
+struct ResultData {
+  std::string version, git_commit, config_text;  // root attributes tamp_version, git_commit, config
+  std::vector<std::pair<std::string, double>> scalars;        // /results numeric attributes
+  std::vector<std::pair<std::string, std::string>> strings;   // /results string attributes
+  std::vector<double> x, y, z, radius;                        // /particles, user order
+  std::vector<int32_t> fraction;                              // 0 coarse, 1 fines
+  std::vector<int32_t> ci, cj;                                // /contacts/i, /contacts/j
+  std::vector<double> normal_force;                           // one per contact
+  std::vector<double> tangential_force;                       // 3 per contact, row-major
+  std::vector<std::pair<std::string, std::vector<double>>> history;  // /history columns
+  std::vector<std::pair<std::string, std::vector<double>>> psd;      // /psd columns
+};
+
+// Writes PATH through PATH.tmp (flushed, closed, fsync'd, renamed), so a killed process never
+// leaves a half-written PATH; likewise the .xdmf companion. Throws std::runtime_error
+// ("PATH: problem") on inconsistent lengths, bad names or I/O failure, leaving no temp file.
+void write_result(const std::string& path, const ResultData& r);
+
+// Reads a result file; with_arrays = false reads only the root and /results attributes.
+// Throws std::runtime_error with one line "PATH: problem" (not HDF5, truncated or corrupted,
+// missing group or dataset, inconsistent lengths); never prints HDF5's error stack.
+// Orders names as written (creation order) where the file tracks it, else alphabetically.
+ResultData read_result(const std::string& path, bool with_arrays = true);
+
+}  // namespace tamp

@@ -1,0 +1,244 @@
+// Many-body verification: energy conservation and its second-order convergence, momentum
+// conservation, thread-count independence, reordering invariance, and the stability guard.
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <cmath>
+#include <cstring>
+#include <map>
+
+#include "test_util.hpp"
+
+using namespace tamp;
+
+namespace {
+
+// A compressed random cluster in a periodic box: 125 spheres on a jittered lattice with
+// overlaps of ~1 % of the radius and random velocities.
+Scene cluster(ContactModel m, bool periodic_cluster_in_middle = false) {
+  const int k = 5;
+  const double r0 = 1e-3, a = 1.97 * r0;  // lattice spacing: overlapping neighbours
+  const double L = periodic_cluster_in_middle ? 30 * r0 : k * a;
+  Scene s = test::empty_scene(k * k * k, true, L);
+  std::mt19937_64 g(7);
+  auto u = [&] { return (g() >> 11) * (1.0 / 9007199254740992.0) - 0.5; };
+  const double off = periodic_cluster_in_middle ? 0.5 * L - 0.5 * k * a : 0.0;
+  int n = 0;
+  for (int ix = 0; ix < k; ++ix)
+    for (int iy = 0; iy < k; ++iy)
+      for (int iz = 0; iz < k; ++iz, ++n) {
+        s.ps.set_sphere(n, r0 * (1 + 0.05 * u()), s.density);
+        s.ps.x[n] = off + (ix + 0.5) * a + 0.02 * r0 * u();
+        s.ps.y[n] = off + (iy + 0.5) * a + 0.02 * r0 * u();
+        s.ps.z[n] = off + (iz + 0.5) * a + 0.02 * r0 * u();
+        s.ps.vx[n] = 0.05 * u();
+        s.ps.vy[n] = 0.05 * u();
+        s.ps.vz[n] = 0.05 * u();
+        if (m != ContactModel::Frictionless) {
+          s.ps.wx[n] = 50 * u();
+          s.ps.wy[n] = 50 * u();
+          s.ps.wz[n] = 50 * u();
+        }
+      }
+  s.skin = 0.2 * r0;
+  s.set_model(m);
+  s.rebuild();
+  s.compute_forces();
+  return s;
+}
+
+// Energy at full steps: U(x^n) + K of v^n = (v^(n-1/2) + v^(n+1/2)) / 2.
+double max_energy_error(double dt_factor, double t_end) {
+  Scene s = cluster(ContactModel::Frictionless);
+  s.dt = dt_factor * critical_time_step(s);
+  const long steps = static_cast<long>(std::lround(t_end / s.dt));
+  double e0 = 0.0, worst = 0.0;
+  std::vector<double> vx0, vy0, vz0;
+  for (long k = 0; k < steps; ++k) {
+    if (s.needs_rebuild()) s.rebuild();
+    const double u = elastic_energy(s);
+    vx0.assign(s.ps.vx.begin(), s.ps.vx.end());
+    vy0.assign(s.ps.vy.begin(), s.ps.vy.end());
+    vz0.assign(s.ps.vz.begin(), s.ps.vz.end());
+    s.step();
+    double kin = 0.0;
+    for (std::int64_t i = 0; i < s.ps.n; ++i) {
+      const double vx = 0.5 * (vx0[i] + s.ps.vx[i]), vy = 0.5 * (vy0[i] + s.ps.vy[i]),
+                   vz = 0.5 * (vz0[i] + s.ps.vz[i]);
+      kin += 0.5 * (vx * vx + vy * vy + vz * vz) / s.ps.inv_mass[i];
+    }
+    const double e = u + kin;
+    if (k == 0) e0 = e;
+    worst = std::max(worst, std::fabs(e - e0) / e0);
+  }
+  return worst;
+}
+
+}  // namespace
+
+TEST(Dynamics, UndampedEnergyConservedWithSecondOrderConvergence) {
+  const double t_end = 400 * 0.2 * critical_time_step(cluster(ContactModel::Frictionless));
+  const double e1 = max_energy_error(0.2, t_end);
+  const double e2 = max_energy_error(0.1, t_end);
+  const double e3 = max_energy_error(0.05, t_end);
+  EXPECT_LT(e1, 1e-3);
+  // Second order: halving dt divides the error by ~4.
+  EXPECT_GT(e1 / e2, 3.0);
+  EXPECT_LT(e1 / e2, 5.0);
+  EXPECT_GT(e2 / e3, 3.0);
+  EXPECT_LT(e2 / e3, 5.0);
+}
+
+TEST(Dynamics, LinearAndAngularMomentumConserved) {
+  Scene s = cluster(ContactModel::MindlinNoSlip, true);
+  s.dt = 0.2 * critical_time_step(s);
+  auto momenta = [&] {
+    std::array<double, 6> p{};
+    for (std::int64_t i = 0; i < s.ps.n; ++i) {
+      const double m = 1 / s.ps.inv_mass[i], I = 1 / s.ps.inv_inertia[i];
+      p[0] += m * s.ps.vx[i];
+      p[1] += m * s.ps.vy[i];
+      p[2] += m * s.ps.vz[i];
+      // L = sum x x m v + I w; x at n, v at n-1/2: use x at the half step for exactness.
+      const double hx = s.ps.x[i] - 0.5 * s.dt * s.ps.vx[i], hy = s.ps.y[i] - 0.5 * s.dt * s.ps.vy[i],
+                   hz = s.ps.z[i] - 0.5 * s.dt * s.ps.vz[i];
+      p[3] += m * (hy * s.ps.vz[i] - hz * s.ps.vy[i]) + I * s.ps.wx[i];
+      p[4] += m * (hz * s.ps.vx[i] - hx * s.ps.vz[i]) + I * s.ps.wy[i];
+      p[5] += m * (hx * s.ps.vy[i] - hy * s.ps.vx[i]) + I * s.ps.wz[i];
+    }
+    return p;
+  };
+  const auto p0 = momenta();
+  double pscale = 0.0, lscale = 0.0;
+  for (std::int64_t i = 0; i < s.ps.n; ++i) {
+    const double m = 1 / s.ps.inv_mass[i];
+    pscale += m * std::hypot(s.ps.vx[i], s.ps.vy[i], s.ps.vz[i]);
+    lscale += m * 0.03 * std::hypot(s.ps.vx[i], s.ps.vy[i], s.ps.vz[i]);
+  }
+  ASSERT_GT(count_contacts(s), 200);  // a loaded, spinning cluster: forces and torques act
+  for (int k = 0; k < 300; ++k) s.step();
+  const auto p1 = momenta();
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(p1[a], p0[a], 1e-12 * pscale) << "axis " << a;
+  // Angular momentum: exact for the pair torques; the half-step position is O(dt^2).
+  for (int a = 3; a < 6; ++a) EXPECT_NEAR(p1[a], p0[a], 1e-6 * lscale) << "axis " << a - 3;
+}
+
+namespace {
+Scene random_mixture(bool periodic, std::uint64_t seed, ContactModel m) {
+  const double L = 0.02;
+  Scene s = test::empty_scene(600, periodic, L);
+  test::random_spheres(s, L, 0.25e-3, 9.0, seed, periodic ? 0.0 : 1e-3);
+  if (!periodic) {
+    s.has_walls = true;
+    s.walls.position = {0, L, 0, L, 0, L};
+  }
+  s.skin = 0.1e-3;
+  s.set_model(m);
+  return s;
+}
+std::vector<std::pair<std::int32_t, std::int32_t>> sorted_pairs(const Scene& s) {
+  std::vector<std::pair<std::int32_t, std::int32_t>> v;
+  for (std::int64_t p = 0; p < s.list.size(); ++p) {
+    auto i = s.list.pair_i[p], j = s.list.pair_j[p];
+    v.emplace_back(std::min(i, j), std::max(i, j));
+  }
+  std::sort(v.begin(), v.end());
+  return v;
+}
+}  // namespace
+
+class PairListVsBrute : public ::testing::TestWithParam<std::tuple<bool, bool>> {};
+
+TEST_P(PairListVsBrute, SamePairsAtBuildAndAfterMoves) {
+  const auto [periodic, multilevel] = GetParam();
+  for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+    Scene s = random_mixture(periodic, seed, ContactModel::Frictionless);
+    s.grid.multilevel = multilevel;
+    for (int round = 0; round < 3; ++round) {
+      s.rebuild();
+      auto got = sorted_pairs(s);
+      auto want = brute_force_pairs(s.ps.n, s.ps.x.data(), s.ps.y.data(), s.ps.z.data(),
+                                    s.ps.radius.data(), s.domain, s.skin);
+      ASSERT_EQ(got, want) << "seed " << seed << " round " << round;
+      ASSERT_GT(got.size(), 100u);
+      // Move everything randomly (periodic particles may leave the box: rebuild wraps).
+      std::mt19937_64 g(seed * 10 + round);
+      for (std::int64_t i = 0; i < s.ps.n; ++i) {
+        s.ps.x[i] += 2e-3 * ((g() >> 11) * (1.0 / 9007199254740992.0) - 0.5);
+        s.ps.y[i] += 2e-3 * ((g() >> 11) * (1.0 / 9007199254740992.0) - 0.5);
+      }
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Boundaries, PairListVsBrute,
+                         ::testing::Combine(::testing::Bool(), ::testing::Bool()));
+
+TEST(PairList, ReorderingDoesNotChangeResults) {
+  auto run = [](int reorder_every) {
+    Scene s = random_mixture(true, 5, ContactModel::MindlinNoSlip);
+    s.reorder_every = reorder_every;
+    s.dt = 1e-8;
+    for (std::int64_t i = 0; i < s.ps.n; ++i) s.ps.vx[i] = 0.3 * ((i % 7) - 3);
+    for (int k = 0; k < 300; ++k) {
+      s.step();
+      if (k % 50 == 0) s.rebuild();  // force rebuilds (and reorders) with history alive
+    }
+    std::map<int, std::array<double, 4>> by_id;
+    for (std::int64_t i = 0; i < s.ps.n; ++i)
+      by_id[s.ps.id[i]] = {s.ps.x[i], s.ps.fx[i], s.ps.ty[i], s.ps.wz[i]};
+    return by_id;
+  };
+  auto a = run(0), b = run(1);
+  double fscale = 0.0;
+  for (auto& [id, v] : a) fscale = std::max(fscale, std::fabs(v[1]));
+  ASSERT_GT(fscale, 0.0);
+  for (auto& [id, v] : a) {
+    EXPECT_NEAR(b[id][0], v[0], 1e-12);
+    EXPECT_NEAR(b[id][1], v[1], 1e-9 * fscale);  // same sums in another order
+  }
+}
+
+TEST(Determinism, OneAndTwoThreadsBitwiseIdentical) {
+  auto run = [](int threads) {
+    omp_set_num_threads(threads);
+    Scene s = random_mixture(false, 9, ContactModel::MindlinNoSlip);
+    s.reorder_every = 3;
+    s.dt = 2e-8;
+    s.local_damping = 0.7;
+    for (int k = 0; k < 400; ++k) s.step();
+    std::vector<double> out;
+    for (auto* a : s.ps.double_arrays()) out.insert(out.end(), a->begin(), a->end());
+    auto lw = love_weber_stress(s, true);
+    for (auto& row : lw) out.insert(out.end(), row.begin(), row.end());
+    out.push_back(unbalanced_ratio(s));
+    out.push_back(kinetic_energy(s));
+    omp_set_num_threads(1);
+    return out;
+  };
+  auto a = run(1), b = run(2);
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0);
+}
+
+TEST(StabilityGuard, TimeStepAboveCriticalStopsTheRun) {
+  Scene s = cluster(ContactModel::Frictionless);
+  s.dt = 2.5 * critical_time_step(s);  // beyond the central-difference limit
+  bool caught = false;
+  std::string msg;
+  try {
+    for (int k = 0; k < 5000; ++k) {
+      s.step();
+      stability_guard(s);
+    }
+  } catch (const InstabilityError& e) {
+    caught = true;
+    msg = e.what();
+  }
+  ASSERT_TRUE(caught) << "an unstable time step ran without being detected";
+  EXPECT_NE(msg.find("time step"), std::string::npos) << msg;
+  // The same scene at a safe step runs without tripping the guard.
+  Scene t = cluster(ContactModel::Frictionless);
+  t.dt = 0.3 * critical_time_step(t);
+  EXPECT_NO_THROW(for (int k = 0; k < 2000; ++k) { t.step(); stability_guard(t); });
+}
