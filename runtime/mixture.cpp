@@ -13,10 +13,10 @@ namespace tamp {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kGapRatio = 1.2;         // neighbour diameter ratio that marks a gap
+constexpr double kGapRatio = 1.2;            // neighbour diameter ratio that marks a gap
 constexpr double kPlateauTolerance = 0.005;  // 0.5 %-points of passing
-constexpr double kRevCoarse = 5.8;        // L / D, Evans & Frost
-constexpr double kRevD50 = 11.5;          // L / d50, Kuhn
+constexpr double kRevCoarse = 5.8;           // L / D, Evans & Frost
+constexpr double kRevD50 = 11.5;             // L / d50, Kuhn
 
 void validate(const MixtureSpec& s) {
   auto check = [](bool ok, const char* rule, double value) {
@@ -32,8 +32,8 @@ void validate(const MixtureSpec& s) {
   check(s.coarse_diameter > 0.0 && std::isfinite(s.coarse_diameter),
         "coarse_diameter must be finite and > 0", s.coarse_diameter);
   check(s.size_lo > 0.0, "size_lo must be > 0", s.size_lo);
-  check(s.size_hi >= s.size_lo && std::isfinite(s.size_hi),
-        "size_hi must be finite and >= size_lo", s.size_hi);
+  check(s.size_hi >= s.size_lo && std::isfinite(s.size_hi), "size_hi must be finite and >= size_lo",
+        s.size_hi);
   check(s.initial_solid_fraction > 0.0 && s.initial_solid_fraction < 0.74,
         "initial_solid_fraction must be in (0, 0.74)", s.initial_solid_fraction);
 }
@@ -47,7 +47,8 @@ std::vector<double> draw_diameters(Rng& rng, long n, double mean, double lo, dou
 // prefix[k] = sum of d^3 over the first k entries.
 std::vector<double> cube_prefix(const std::vector<double>& d) {
   std::vector<double> prefix(d.size() + 1, 0.0);
-  for (std::size_t i = 0; i < d.size(); ++i) prefix[i + 1] = prefix[i] + d[i] * d[i] * d[i];
+  // Explicit fma: the same bits whether or not the compiler contracts multiply-adds.
+  for (std::size_t i = 0; i < d.size(); ++i) prefix[i + 1] = std::fma(d[i] * d[i], d[i], prefix[i]);
   return prefix;
 }
 
@@ -58,7 +59,7 @@ double passing_diameter(const std::vector<double>& d, const std::vector<double>&
   if (it == p.end()) return d.back();
   const std::size_t k = static_cast<std::size_t>(it - p.begin());
   const double w = (x - p[k - 1]) / (p[k] - p[k - 1]);
-  return d[k - 1] + w * (d[k] - d[k - 1]);
+  return std::fma(w, d[k] - d[k - 1], d[k - 1]);  // explicit fma: see cube_prefix
 }
 
 std::string format_m(double v) {
@@ -124,9 +125,11 @@ Mixture generate_mixture(const MixtureSpec& spec) {
   // Sample-size (REV) check.
   const double l = m.box_edge;
   const double d_fraction = nc > 0 ? dc : df;
+  const char* fraction_name = nc > 0 ? "coarse" : "fines";
   if (l < kRevCoarse * d_fraction)
-    m.warnings.push_back("box edge L = " + format_m(l) + " m is below 5.8 coarse diameters (5.8 x " +
-                         format_m(d_fraction) + " m = " + format_m(kRevCoarse * d_fraction) +
+    m.warnings.push_back("box edge L = " + format_m(l) + " m is below 5.8 " + fraction_name +
+                         " diameters (5.8 x " + format_m(d_fraction) +
+                         " m = " + format_m(kRevCoarse * d_fraction) +
                          " m): G0 may depend on the sample size");
   std::vector<double> diameters(total);
   for (std::size_t i = 0; i < total; ++i) diameters[i] = 2.0 * m.radius[i];

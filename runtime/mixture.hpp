@@ -16,9 +16,9 @@ namespace tamp {
 // [0, 1], psr < 1, particles < 2, non-positive or non-finite sizes, size_lo > size_hi, or
 // initial_solid_fraction outside (0, 0.74) (0.74: densest sphere packing).
 struct MixtureSpec {
-  double fines_content = 0.3;      // FC, fines' share of solid mass, 0..1
-  double psr = 7.5;                // Dc / Df, mean diameters
-  double coarse_diameter = 0.015;  // Dc, m
+  double fines_content = 0.3;                 // FC, fines' share of solid mass, 0..1
+  double psr = 7.5;                           // Dc / Df, mean diameters
+  double coarse_diameter = 0.015;             // Dc, m
   double size_lo = 0.6667, size_hi = 1.3333;  // diameter range / fraction mean, uniform by number
   long particles = 20000;
   std::uint64_t seed = 1;
@@ -32,7 +32,7 @@ struct Mixture {
   double box_edge = 0;                  // cubic box [0, L]^3, m
   double achieved_fc = 0;               // fines' mass share of the sampled diameters
   long n_coarse = 0, n_fines = 0;
-  std::vector<std::string> warnings;    // e.g. the sample-size (REV) check below
+  std::vector<std::string> warnings;  // e.g. the sample-size (REV) check below
 };
 
 // Deterministic in spec (incl. seed). The RNG (runtime/rng.hpp) draws, in this order:
@@ -47,7 +47,8 @@ struct Mixture {
 // REV check: a warning is pushed when L < 5.8 x D (D = Dc if coarse particles exist, else Df;
 // Evans & Frost) or L < 11.5 x d50 (Kuhn's size criterion; d50 of the mass-passing curve,
 // interpolated even across a gap), worded
-//   "box edge L = ... m is below 5.8 coarse diameters (...): G0 may depend on the sample size".
+//   "box edge L = ... m is below 5.8 coarse diameters (...): G0 may depend on the sample size"
+// ("fines diameters" when no coarse particle is present).
 Mixture generate_mixture(const MixtureSpec& spec);
 
 // Mass-passing curve and characteristic diameters of a set of spheres of one density.
@@ -56,7 +57,7 @@ struct PsdStats {
   double d10, d30, d50, d60;              // m; NaN when undefined
   double cu;                              // d60 / d10; NaN when undefined
   bool cu_defined;
-  std::string cu_note;                    // why Cu is undefined; empty when defined
+  std::string cu_note;  // why Cu is undefined; empty when defined
 };
 
 // passing[i] = mass of spheres 0..i / total mass (the sieve convention: passing at d_i includes

@@ -13,6 +13,7 @@
 #pragma once
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <stdexcept>
 
@@ -45,7 +46,9 @@ class Rng {
 
   // Uniform in [a, b] for a <= b; b itself is reached only through rounding, and the clamp keeps
   // rounding from stepping past it (callers such as particle placement rely on the bound).
-  double uniform(double a, double b) { return std::min(b, a + (b - a) * uniform()); }
+  // The explicit, exactly rounded std::fma gives the same bits whether or not the compiler would
+  // contract a + (b - a) * u into an FMA (-march with FMA, GCC's default -ffp-contract=fast).
+  double uniform(double a, double b) { return std::min(b, std::fma(b - a, uniform(), a)); }
 
   // Checkpointing: the full generator state.
   State state() const { return s_; }

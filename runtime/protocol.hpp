@@ -1,0 +1,102 @@
+// The paper's protocol as small stage functions over one Scene and the shared time loop:
+// relax overlaps -> isotropic compression by servo walls -> triaxial probe.
+#pragma once
+#include <array>
+#include <chrono>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "runtime/scene.hpp"
+
+namespace tamp {
+
+// Columns of /history, one row per recorded step.
+struct History {
+  std::vector<std::string> names{"step",           "time",          "stage",
+                                 "dt",             "stress_xx",     "stress_yy",
+                                 "stress_zz",      "unbalanced_ratio", "kinetic_energy",
+                                 "wall_xlo",       "wall_xhi",      "wall_ylo",
+                                 "wall_yhi",       "wall_zlo",      "wall_zhi",
+                                 "gamma"};
+  std::vector<std::vector<double>> columns = std::vector<std::vector<double>>(16);
+  void record(const Scene& s, int stage, double gamma);
+};
+
+// Progress on stderr: a rewritten line on a terminal, else one line every 30 s.
+class Progress {
+ public:
+  explicit Progress(bool enabled);
+  void update(const char* stage, long step, double unbalanced, double stress_error,
+              double fraction_done);
+  void done();
+ private:
+  bool enabled_, tty_;
+  std::chrono::steady_clock::time_point start_, stage_start_, last_;
+  std::string stage_;
+};
+
+// Servo on a set of walls (PFC): each wall's outward speed follows its stress error,
+//   v = alpha A (sigma - sigma_target) / (k_wall dt),
+// so one step corrects a fraction alpha of the error through the wall's contact stiffness
+// k_wall; the speed is capped by v_max (also the speed while the wall touches nothing).
+struct Servo {
+  std::array<bool, 6> active{true, true, true, true, true, true};
+  double target = 200e3;  // Pa
+  double gain = 0.5;      // alpha, dimensionless
+  double v_max = 0.0;     // m/s
+  void apply(Scene& s) const;
+};
+
+std::array<double, 6> wall_stresses(const Scene& s);   // Pa, normal force / current area
+std::array<double, 6> wall_stiffness(const Scene& s);  // N/m, sum of contact kn per wall
+
+struct StageTiming {
+  std::string name;
+  long steps = 0;
+  double wall_s = 0.0;
+};
+
+struct PrepareSettings {
+  double confining_stress = 200e3, unbalanced_ratio = 1e-5, stress_tolerance = 1e-3;
+  double local_damping = 0.7, time_step_safety = 0.3, servo_gain = 0.5, max_wall_speed = 0.0;
+  long relax_steps = 20000, relax_reset_interval = 10, max_steps = 2000000, check_interval = 100;
+  long history_interval = 100;
+};
+
+// Resets translational and angular velocities every `reset_interval` steps (walls fixed).
+StageTiming relax_overlaps(Scene& s, const PrepareSettings& p, History& h, Progress& pr);
+// Servo-controlled isotropic compression until both equilibrium criteria hold; throws
+// std::runtime_error on time-out.
+StageTiming compress_isotropic(Scene& s, const PrepareSettings& p, History& h, Progress& pr);
+
+struct ProbeSettings {
+  double shear_strain = 1e-5, strain_rate = 0.0, confining_stress = 200e3, friction = 0.0;
+  bool sliding = false;
+  double servo_gain = 0.5, local_damping = 0.7;
+  long max_steps = 2000000, history_interval = 100;
+  double transit_times = 50.0;  // probe duration in elastic-wave transit times (automatic rate)
+};
+
+struct ProbeResult {
+  double G0 = 0.0;          // Pa, d_sigma1 / (2 gamma), wall stresses
+  double G0_contact = 0.0;  // Pa, same from the Love-Weber contact stress
+  double gamma = 0.0, d_eps1 = 0.0, d_eps2 = 0.0, d_eps3 = 0.0, d_sigma1 = 0.0;
+  double strain_rate = 0.0;          // 1/s, axial
+  double max_kinetic_ratio = 0.0;    // max kinetic / elastic energy during the probe
+  double max_unbalanced_ratio = 0.0;
+  bool quasi_static = true;
+  StageTiming timing;
+};
+// Drained triaxial probe along z: axial walls strain at a constant rate, lateral walls hold
+// the confining stress by servo, contacts switch to Hertz-Mindlin (springs start at zero).
+ProbeResult triaxial_probe(Scene& s, const ProbeSettings& p, History& h, Progress& pr);
+
+// Critical step of the lightest sphere with six contacts at the overlap that a stress of
+// `reference_stress` gives it: the current stiffness underestimates it while overlaps are
+// still growing (a sample just touching has k -> 0).
+double reference_time_step(const Scene& s, double reference_stress);
+// Sets s.dt = safety x min(current critical step, reference step).
+void update_time_step(Scene& s, double safety, double reference_stress);
+
+}  // namespace tamp
