@@ -6,6 +6,8 @@
 #include <nlohmann/json.hpp>
 
 #include "runtime/bench_scene.hpp"
+#include "runtime/config.hpp"
+#include "runtime/run.hpp"
 
 namespace {
 
@@ -52,12 +54,51 @@ int main(int argc, char** argv) {
   bench->add_flag("--json", bench_json, "print one JSON object");
   bench->add_flag("--single-grid", single_grid, "one cell grid sized by the largest sphere");
 
+  std::string run_config, run_out;
+  std::vector<std::string> run_set;
+  int run_threads = 0;
+  auto* run = app.add_subcommand("run", "generate, prepare and probe one sample; write OUT.h5");
+  run->add_option("config", run_config, "TOML config file")->required();
+  run->add_option("-o,--output", run_out, "result file (default: CONFIG's name with .h5)");
+  run->add_option("--set", run_set, "override a config key: section.key=value (repeatable)");
+  run->add_option("--threads", run_threads, "OpenMP threads (default: all cores)");
+
+  std::string info_path;
+  bool info_json = false;
+  auto* info = app.add_subcommand("info", "print a result file's summary");
+  info->add_option("result", info_path, "result file (.h5)")->required();
+  info->add_flag("--json", info_json, "print one JSON object");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
   try {
+    if (*run) {
+      if (run_threads < 0) throw std::runtime_error("--threads must be >= 1");
+      tamp::Config cfg = tamp::load_config(run_config, run_set);
+      if (run_out.empty()) {
+        run_out = run_config;
+        const auto dot = run_out.rfind('.');
+        const auto slash = run_out.rfind('/');
+        if (dot != std::string::npos && (slash == std::string::npos || dot > slash))
+          run_out.resize(dot);
+        run_out += ".h5";
+      }
+      nlohmann::json j = tamp::run_protocol(cfg, run_out, run_threads);
+      std::cout << j.dump() << std::endl;
+      return 0;
+    }
+    if (*info) {
+      nlohmann::json j = tamp::result_summary(info_path);
+      if (info_json) {
+        std::cout << j.dump() << std::endl;
+      } else {
+        for (auto& [k, v] : j.items()) std::cout << k << " = " << v.dump() << "\n";
+      }
+      return 0;
+    }
     if (*bench) {
       bo.multilevel = !single_grid;
       return bench_scene_main(bench_path, bo, bench_json);

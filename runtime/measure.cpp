@@ -6,7 +6,8 @@
 namespace tamp {
 
 ContactCounts count_from_pairs(std::int64_t n, const std::vector<std::int32_t>& fraction,
-                               const std::vector<std::pair<std::int32_t, std::int32_t>>& pairs) {
+                               const std::vector<std::pair<std::int32_t, std::int32_t>>& pairs,
+                               const std::vector<std::int32_t>& wall_contacts) {
   ContactCounts c;
   c.np = n;
   c.nc = static_cast<std::int64_t>(pairs.size());
@@ -29,6 +30,7 @@ ContactCounts count_from_pairs(std::int64_t n, const std::vector<std::int32_t>& 
   for (bool changed = true; changed;) {
     changed = false;
     std::vector<std::int32_t> za(static_cast<std::size_t>(n), 0);
+    if (!wall_contacts.empty()) za = wall_contacts;
     for (auto [i, j] : pairs)
       if (active[i] && active[j]) ++za[i], ++za[j];
     for (std::int64_t i = 0; i < n; ++i)
@@ -49,7 +51,10 @@ ContactCounts contact_counts(const Scene& s) {
   for (std::int64_t p = 0; p < s.list.size(); ++p)
     if (s.state.fn[p] > 0.0) pairs.emplace_back(s.list.pair_i[p], s.list.pair_j[p]);
   std::vector<std::int32_t> frac(s.ps.fraction.begin(), s.ps.fraction.begin() + s.ps.n);
-  return count_from_pairs(s.ps.n, frac, pairs);
+  std::vector<std::int32_t> walls(static_cast<std::size_t>(s.ps.n), 0);
+  for (std::size_t c = 0; c < s.wall_cand.size(); ++c)
+    for (int w = 0; w < 6; ++w) walls[s.wall_cand[c]] += s.wall_fn[6 * c + w] > 0.0;
+  return count_from_pairs(s.ps.n, frac, pairs, walls);
 }
 
 SampleState sample_state(const Scene& s) {

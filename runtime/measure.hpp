@@ -17,14 +17,19 @@ struct ContactCounts {
   std::array<std::int64_t, 2> np0_by_fraction{}, np1_by_fraction{};  // 0 coarse, 1 fines
   std::int64_t coarse_coarse = 0, coarse_fine = 0, fine_fine = 0;
   double cn_m = 0.0;            // Eq. (2); NaN when every particle has < 2 contacts
-  double cn_rattler_free = 0.0; // mean contacts after recursive removal of < 4-contact particles
+  // Mean force-bearing contacts (walls included) per particle after recursive removal of
+  // particles with < 4 of them; a wall contact holds a particle like any other, so boundary
+  // particles are not stripped and the removal does not eat the sample from its faces.
+  double cn_rattler_free = 0.0;
   std::int64_t n_rattlers = 0;
 };
 
 // Counts from a list of contacts (i, j) among n particles with fractions; pure function so
 // hand-built configurations can be checked directly.
+// wall_contacts: per particle, its number of wall contacts (empty: none).
 ContactCounts count_from_pairs(std::int64_t n, const std::vector<std::int32_t>& fraction,
-                               const std::vector<std::pair<std::int32_t, std::int32_t>>& pairs);
+                               const std::vector<std::pair<std::int32_t, std::int32_t>>& pairs,
+                               const std::vector<std::int32_t>& wall_contacts = {});
 ContactCounts contact_counts(const Scene& s);
 
 struct SampleState {

@@ -205,6 +205,121 @@ StageTiming compress_isotropic(Scene& s, const PrepareSettings& p, History& h, P
   throw std::runtime_error(msg.str());
 }
 
+StageTiming compress_fire(Scene& s, const PrepareSettings& p, History& h, Progress& pr) {
+  const auto t0 = std::chrono::steady_clock::now();
+  StageTiming t{"compress", 0, 0.0};
+  s.set_model(ContactModel::Frictionless);
+  s.rotation = false;
+  if (s.list.n_particles != s.ps.n) s.rebuild();
+  s.compute_forces();
+  // FIRE parameters (Bitzek et al. 2006, Table 1).
+  const long n_min = 5;
+  const double f_inc = 1.1, f_dec = 0.5, alpha0 = 0.1, f_alpha = 0.99;
+  double alpha = alpha0;
+  long n_pos = 0;
+  update_time_step(s, 1.0, p.confining_stress);
+  double dt_max = s.dt;  // one critical step: semi-implicit Euler is stable below 2/omega
+  double dt = p.time_step_safety * dt_max;
+  std::array<double, 6> wv{};  // outward wall speeds
+  double total_mass = 0.0;
+  for (std::int64_t i = 0; i < s.ps.n; ++i) total_mass += 1.0 / s.ps.inv_mass[i];
+  const double wall_mass = total_mass / 6.0;
+  ParticleStore& q = s.ps;
+  const std::int64_t n = q.n;
+  for (long k = 0; k < p.max_steps; ++k) {
+    if (k > 0) {
+      if (s.needs_rebuild()) s.rebuild();
+      s.compute_forces();
+    }
+    if (k % p.check_interval == 0) {
+      update_time_step(s, 1.0, p.confining_stress);
+      dt_max = s.dt;
+      dt = std::min(dt, dt_max);
+    }
+    const auto fw = wall_forces_total(s);
+    std::array<double, 6> gw{};  // generalised wall forces, outward
+    for (int w = 0; w < 6; ++w) gw[w] = fw[w] - p.confining_stress * s.walls.area(w);
+    struct Acc {
+      double p = 0, v2 = 0, a2 = 0;
+      Acc& operator+=(const Acc& o) { p += o.p, v2 += o.v2, a2 += o.a2; return *this; }
+    };
+    Acc acc = block_sum<Acc>(n, [&](std::int64_t i) {
+      const double im = q.inv_mass[i];
+      return Acc{q.fx[i] * q.vx[i] + q.fy[i] * q.vy[i] + q.fz[i] * q.vz[i],
+                 q.vx[i] * q.vx[i] + q.vy[i] * q.vy[i] + q.vz[i] * q.vz[i],
+                 im * im * (q.fx[i] * q.fx[i] + q.fy[i] * q.fy[i] + q.fz[i] * q.fz[i])};
+    });
+    for (int w = 0; w < 6; ++w) {
+      acc.p += gw[w] * wv[w];
+      acc.v2 += wv[w] * wv[w];
+      acc.a2 += gw[w] * gw[w] / (wall_mass * wall_mass);
+    }
+    if (acc.p > 0.0) {
+      const double mix = acc.a2 > 0 ? alpha * std::sqrt(acc.v2 / acc.a2) : 0.0;
+      TAMP_HOST_PARALLEL_FOR
+      for (std::int64_t i = 0; i < n; ++i) {
+        const double im = q.inv_mass[i];
+        q.vx[i] = (1 - alpha) * q.vx[i] + mix * im * q.fx[i];
+        q.vy[i] = (1 - alpha) * q.vy[i] + mix * im * q.fy[i];
+        q.vz[i] = (1 - alpha) * q.vz[i] + mix * im * q.fz[i];
+      }
+      for (int w = 0; w < 6; ++w) wv[w] = (1 - alpha) * wv[w] + mix * gw[w] / wall_mass;
+      if (++n_pos > n_min) {
+        dt = std::min(dt * f_inc, dt_max);
+        alpha *= f_alpha;
+      }
+    } else {
+      n_pos = 0;
+      dt *= f_dec;
+      alpha = alpha0;
+      // FIRE 2.0: step back half a step, then stop.
+      TAMP_HOST_PARALLEL_FOR
+      for (std::int64_t i = 0; i < n; ++i) {
+        q.x[i] -= 0.5 * dt * q.vx[i], q.y[i] -= 0.5 * dt * q.vy[i], q.z[i] -= 0.5 * dt * q.vz[i];
+        q.vx[i] = q.vy[i] = q.vz[i] = 0.0;
+      }
+      for (int w = 0; w < 6; ++w) {
+        s.walls.position[w] -= (w % 2 == 0 ? -1.0 : 1.0) * 0.5 * dt * wv[w];
+        wv[w] = 0.0;
+      }
+    }
+    // Semi-implicit Euler.
+    TAMP_HOST_PARALLEL_FOR
+    for (std::int64_t i = 0; i < n; ++i) {
+      const double a = q.inv_mass[i] * dt;
+      q.vx[i] += a * q.fx[i], q.vy[i] += a * q.fy[i], q.vz[i] += a * q.fz[i];
+      q.x[i] += dt * q.vx[i], q.y[i] += dt * q.vy[i], q.z[i] += dt * q.vz[i];
+    }
+    for (int w = 0; w < 6; ++w) {
+      wv[w] += dt * gw[w] / wall_mass;
+      s.walls.position[w] += (w % 2 == 0 ? -1.0 : 1.0) * dt * wv[w];
+    }
+    s.dt = dt;
+    ++s.step_count;
+    s.time += dt;
+    ++t.steps;
+    if ((k + 1) % p.history_interval == 0) h.record(s, 1, 0.0);
+    if ((k + 1) % p.check_interval == 0) {
+      stability_guard(s);
+      const double ub = unbalanced_ratio(s);
+      const double se = max_stress_error(s, p.confining_stress, {true, true, true, true, true, true});
+      const double frac = ub > 0 ? std::clamp(std::log(ub) / std::log(p.unbalanced_ratio), 0.0, 1.0) : 1.0;
+      pr.update("fire", s.step_count, ub, se, frac * frac);
+      if (ub < p.unbalanced_ratio && se < p.stress_tolerance) {
+        s.zero_velocities();
+        for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
+        update_time_step(s, p.time_step_safety, p.confining_stress);
+        t.wall_s = elapsed_since(t0);
+        return t;
+      }
+    }
+  }
+  std::ostringstream msg;
+  msg << "FIRE preparation did not reach equilibrium within prepare.max_steps = " << p.max_steps
+      << " steps (unbalanced ratio " << unbalanced_ratio(s) << " vs " << p.unbalanced_ratio << ")";
+  throw std::runtime_error(msg.str());
+}
+
 ProbeResult triaxial_probe(Scene& s, const ProbeSettings& p, History& h, Progress& pr) {
   const auto t0 = std::chrono::steady_clock::now();
   ProbeResult res;

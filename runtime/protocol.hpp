@@ -70,6 +70,12 @@ StageTiming relax_overlaps(Scene& s, const PrepareSettings& p, History& h, Progr
 // std::runtime_error on time-out.
 StageTiming compress_isotropic(Scene& s, const PrepareSettings& p, History& h, Progress& pr);
 
+// The same end state by FIRE energy minimisation (Bitzek et al. 2006, with the FIRE 2.0
+// restart of Guenole et al. 2020) of the enthalpy U + sigma0 V: particles and the six walls are
+// the degrees of freedom; a wall's generalised force is its contact force minus sigma0 A.
+// Reaches the same two equilibrium criteria; throws std::runtime_error on time-out.
+StageTiming compress_fire(Scene& s, const PrepareSettings& p, History& h, Progress& pr);
+
 struct ProbeSettings {
   double shear_strain = 1e-5, strain_rate = 0.0, confining_stress = 200e3, friction = 0.0;
   bool sliding = false;

@@ -1,4 +1,4 @@
-// HDF5 result file (contract, see docs/DESIGN "HDF5 result file"):
+// HDF5 result file (contract: DESIGN.md, "HDF5 result file"):
 //   root attributes   tamp_version, git_commit, config (strings)
 //   /results          scalar double attributes and string attributes (JSON-summary names, units)
 //   /particles        x, y, z, radius (m, double), fraction (int32: 0 coarse, 1 fines)
@@ -17,13 +17,13 @@ namespace tamp {
 
 struct ResultData {
   std::string version, git_commit, config_text;  // root attributes tamp_version, git_commit, config
-  std::vector<std::pair<std::string, double>> scalars;        // /results numeric attributes
-  std::vector<std::pair<std::string, std::string>> strings;   // /results string attributes
-  std::vector<double> x, y, z, radius;                        // /particles, user order
-  std::vector<int32_t> fraction;                              // 0 coarse, 1 fines
-  std::vector<int32_t> ci, cj;                                // /contacts/i, /contacts/j
-  std::vector<double> normal_force;                           // one per contact
-  std::vector<double> tangential_force;                       // 3 per contact, row-major
+  std::vector<std::pair<std::string, double>> scalars;               // /results numeric attributes
+  std::vector<std::pair<std::string, std::string>> strings;          // /results string attributes
+  std::vector<double> x, y, z, radius;                               // /particles, user order
+  std::vector<int32_t> fraction;                                     // 0 coarse, 1 fines
+  std::vector<int32_t> ci, cj;                                       // /contacts/i, /contacts/j
+  std::vector<double> normal_force;                                  // one per contact
+  std::vector<double> tangential_force;                              // 3 per contact, row-major
   std::vector<std::pair<std::string, std::vector<double>>> history;  // /history columns
   std::vector<std::pair<std::string, std::vector<double>>> psd;      // /psd columns
 };

@@ -37,6 +37,11 @@ TEST(Measure, RattlerRemovalIsRecursive) {
   ContactCounts c = count_from_pairs(7, frac, pairs);
   EXPECT_EQ(c.n_rattlers, 2);
   EXPECT_DOUBLE_EQ(c.cn_rattler_free, 4.0);
+  // Two wall contacts on node 5 keep it (2 + 2 = 4), so only 6 is a rattler.
+  std::vector<std::int32_t> walls(7, 0);
+  walls[5] = 2;
+  ContactCounts w = count_from_pairs(7, frac, pairs, walls);
+  EXPECT_EQ(w.n_rattlers, 1);
 }
 
 TEST(Measure, WallContactsAreNotCounted) {

@@ -1,0 +1,560 @@
+#include "runtime/result_io.hpp"
+
+#include <fcntl.h>
+#include <hdf5.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <numeric>
+#include <optional>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+#include <type_traits>
+
+namespace tamp {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kCorrupt = "truncated or corrupted HDF5 file";
+
+// Problems are raised without the path; write_result and read_result prefix it once.
+[[noreturn]] void fail(const std::string& what) { throw std::runtime_error(what); }
+
+// Owns one HDF5 identifier and closes it with the matching H5?close.
+class Handle {
+ public:
+  Handle(hid_t id, herr_t (*close)(hid_t)) : id_(id), close_(close) {}
+  Handle(Handle&& other) noexcept : id_(other.id_), close_(other.close_) { other.id_ = -1; }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  Handle& operator=(Handle&&) = delete;
+  ~Handle() { close(); }
+  hid_t get() const { return id_; }
+  bool ok() const { return id_ >= 0; }
+  // Explicit close for the file, where closing writes the last metadata and can fail.
+  bool close() {
+    const bool closed = id_ < 0 || close_(id_) >= 0;
+    id_ = -1;
+    return closed;
+  }
+
+ private:
+  hid_t id_;
+  herr_t (*close_)(hid_t);
+};
+
+// HDF5 prints its error stack to stderr by default; tamp reports one line instead.
+class QuietHdf5 {
+ public:
+  QuietHdf5() {
+    H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  }
+  QuietHdf5(const QuietHdf5&) = delete;
+  QuietHdf5& operator=(const QuietHdf5&) = delete;
+  ~QuietHdf5() {
+    if (restore_) H5Eset_auto2(H5E_DEFAULT, func_, data_);
+  }
+  // After failing on damaged metadata, HDF5 1.10 leaks internal free-list blocks and, if error
+  // printing is on at exit, prints "HDF5: infinite loop closing library"; so stay quiet.
+  void stay_quiet() { restore_ = false; }
+
+ private:
+  H5E_auto2_t func_ = nullptr;
+  void* data_ = nullptr;
+  bool restore_ = true;
+};
+
+template <class T>
+hid_t memory_type() {
+  static_assert(std::is_same_v<T, double> || std::is_same_v<T, int32_t>);
+  if constexpr (std::is_same_v<T, double>)
+    return H5T_NATIVE_DOUBLE;
+  else
+    return H5T_NATIVE_INT32;
+}
+template <class T>
+hid_t file_type() {
+  if constexpr (std::is_same_v<T, double>)
+    return H5T_IEEE_F64LE;
+  else
+    return H5T_STD_I32LE;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Checks shared by writer and reader.
+
+void same_length(const std::string& name, std::size_t m, const std::string& ref, std::size_t n) {
+  if (m != n)
+    fail(name + " has " + std::to_string(m) + " rows, " + ref + " has " + std::to_string(n));
+}
+
+void check_lengths(const ResultData& r) {
+  const std::size_t n = r.x.size();
+  same_length("/particles/y", r.y.size(), "/particles/x", n);
+  same_length("/particles/z", r.z.size(), "/particles/x", n);
+  same_length("/particles/radius", r.radius.size(), "/particles/x", n);
+  same_length("/particles/fraction", r.fraction.size(), "/particles/x", n);
+  const std::size_t nc = r.ci.size();
+  same_length("/contacts/j", r.cj.size(), "/contacts/i", nc);
+  same_length("/contacts/normal_force", r.normal_force.size(), "/contacts/i", nc);
+  if (r.tangential_force.size() != 3 * nc)
+    fail("/contacts/tangential_force has " + std::to_string(r.tangential_force.size()) +
+         " values, expected 3 per contact (" + std::to_string(3 * nc) + ")");
+  for (const auto& [name, column] : r.history)
+    same_length("/history/" + name, column.size(), "/history/" + r.history.front().first,
+                r.history.front().second.size());
+}
+
+// Names become HDF5 link or attribute names: '/' would create nested groups.
+template <class V>
+void check_names(const std::vector<std::pair<std::string, V>>& items, const std::string& where,
+                 std::set<std::string>& seen) {
+  for (const auto& item : items) {
+    const std::string& name = item.first;
+    if (name.empty() || name == "." || name.find('/') != std::string::npos)
+      fail("invalid name '" + name + "' in " + where);
+    if (!seen.insert(name).second) fail("duplicate name '" + name + "' in " + where);
+  }
+}
+
+void check_result(const ResultData& r) {
+  check_lengths(r);
+  std::set<std::string> results, history, psd;
+  check_names(r.scalars, "/results", results);
+  check_names(r.strings, "/results", results);  // shares the attribute namespace with scalars
+  check_names(r.history, "/history", history);
+  check_names(r.psd, "/psd", psd);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Writing.
+
+Handle make_group(hid_t file, const std::string& name) {
+  // Tracking creation order lets read_result return columns and attributes in the user's order.
+  Handle gcpl(H5Pcreate(H5P_GROUP_CREATE), H5Pclose);
+  H5Pset_link_creation_order(gcpl.get(), H5P_CRT_ORDER_TRACKED | H5P_CRT_ORDER_INDEXED);
+  H5Pset_attr_creation_order(gcpl.get(), H5P_CRT_ORDER_TRACKED | H5P_CRT_ORDER_INDEXED);
+  Handle group(H5Gcreate2(file, name.c_str(), H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose);
+  if (!group.ok()) fail("cannot create group " + name);
+  return group;
+}
+
+void write_double_attribute(hid_t obj, const std::string& where, const std::string& name,
+                            double value) {
+  Handle space(H5Screate(H5S_SCALAR), H5Sclose);
+  Handle attr(H5Acreate2(obj, name.c_str(), H5T_IEEE_F64LE, space.get(), H5P_DEFAULT, H5P_DEFAULT),
+              H5Aclose);
+  if (!attr.ok() || H5Awrite(attr.get(), H5T_NATIVE_DOUBLE, &value) < 0)
+    fail("cannot write " + where + " attribute '" + name + "'");
+}
+
+void write_string_attribute(hid_t obj, const std::string& where, const std::string& name,
+                            const std::string& value) {
+  // Variable-length UTF-8: h5py reads it as str, and the value lives in the global heap, so a
+  // long config text does not hit the 64 KiB object-header limit.
+  Handle type(H5Tcopy(H5T_C_S1), H5Tclose);
+  H5Tset_size(type.get(), H5T_VARIABLE);
+  H5Tset_cset(type.get(), H5T_CSET_UTF8);
+  Handle space(H5Screate(H5S_SCALAR), H5Sclose);
+  Handle attr(H5Acreate2(obj, name.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT),
+              H5Aclose);
+  const char* text = value.c_str();
+  if (!attr.ok() || H5Awrite(attr.get(), type.get(), &text) < 0)
+    fail("cannot write " + where + " attribute '" + name + "'");
+}
+
+// A 1-D dataset, or n x cols when cols > 1; contiguous, since the files are written once.
+template <class T>
+void write_dataset(hid_t file, const std::string& name, const std::vector<T>& values,
+                   hsize_t cols = 1) {
+  const hsize_t dims[2] = {values.size() / cols, cols};
+  Handle space(H5Screate_simple(cols == 1 ? 1 : 2, dims, nullptr), H5Sclose);
+  Handle dataset(H5Dcreate2(file, name.c_str(), file_type<T>(), space.get(), H5P_DEFAULT,
+                            H5P_DEFAULT, H5P_DEFAULT),
+                 H5Dclose);
+  if (!dataset.ok()) fail("cannot create dataset " + name);
+  // Zero-length datasets are only created: HDF5 rejects a null buffer.
+  if (!values.empty() &&
+      H5Dwrite(dataset.get(), memory_type<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()) < 0)
+    fail("cannot write dataset " + name);
+}
+
+void write_columns(hid_t file, const std::string& group,
+                   const std::vector<std::pair<std::string, std::vector<double>>>& columns) {
+  make_group(file, group);
+  for (const auto& [name, column] : columns) write_dataset(file, group + "/" + name, column);
+}
+
+void write_hdf5(const std::string& file_name, const ResultData& r) {
+  // Format 1.8 or later: its metadata carries checksums, so the reader detects corruption.
+  Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+  H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V18, H5F_LIBVER_V18);
+  Handle file(H5Fcreate(file_name.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), H5Fclose);
+  if (!file.ok()) fail("cannot create " + file_name);
+  const hid_t f = file.get();
+
+  write_string_attribute(f, "root", "tamp_version", r.version);
+  write_string_attribute(f, "root", "git_commit", r.git_commit);
+  write_string_attribute(f, "root", "config", r.config_text);
+  {
+    Handle results = make_group(f, "/results");
+    for (const auto& [name, value] : r.scalars)
+      write_double_attribute(results.get(), "/results", name, value);
+    for (const auto& [name, value] : r.strings)
+      write_string_attribute(results.get(), "/results", name, value);
+  }
+  make_group(f, "/particles");
+  write_dataset(f, "/particles/x", r.x);
+  write_dataset(f, "/particles/y", r.y);
+  write_dataset(f, "/particles/z", r.z);
+  write_dataset(f, "/particles/radius", r.radius);
+  write_dataset(f, "/particles/fraction", r.fraction);
+  make_group(f, "/contacts");
+  write_dataset(f, "/contacts/i", r.ci);
+  write_dataset(f, "/contacts/j", r.cj);
+  write_dataset(f, "/contacts/normal_force", r.normal_force);
+  write_dataset(f, "/contacts/tangential_force", r.tangential_force, 3);
+  write_columns(f, "/history", r.history);
+  write_columns(f, "/psd", r.psd);
+  // ParaView's XDMF 3 reader makes cells only from explicit connectivity: one vertex each.
+  make_group(f, "/xdmf");
+  std::vector<int32_t> vertices(r.x.size());
+  std::iota(vertices.begin(), vertices.end(), 0);
+  write_dataset(f, "/xdmf/polyvertex", vertices);
+
+  if (H5Fflush(f, H5F_SCOPE_GLOBAL) < 0 || !file.close()) fail("cannot finish " + file_name);
+}
+
+std::string xml_escape(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    switch (c) {
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&apos;";
+        break;
+      default:
+        out += c;
+    }
+  }
+  return out;
+}
+
+// XDMF 3 over /particles; h5_name is a bare file name so the pair can be moved together.
+std::string xdmf_text(const std::string& h5_name, std::size_t n_particles) {
+  const std::string n = std::to_string(n_particles);
+  const std::string file = xml_escape(h5_name);
+  const auto item = [&](const std::string& dims, const char* number_type, int precision,
+                        const char* dataset) {
+    return "<DataItem Dimensions=\"" + dims + "\" NumberType=\"" + number_type + "\" Precision=\"" +
+           std::to_string(precision) + "\" Format=\"HDF\">" + file + ":" + dataset + "</DataItem>";
+  };
+  std::ostringstream x;
+  x << "<?xml version=\"1.0\" ?>\n"
+    << "<Xdmf Version=\"3.0\">\n"
+    << "  <Domain>\n"
+    << "    <Grid Name=\"particles\" GridType=\"Uniform\">\n"
+    << "      <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << n
+    << "\" NodesPerElement=\"1\">\n"
+    << "        " << item(n + " 1", "Int", 4, "/xdmf/polyvertex") << "\n"
+    << "      </Topology>\n"
+    << "      <Geometry GeometryType=\"X_Y_Z\">\n"
+    << "        " << item(n, "Float", 8, "/particles/x") << "\n"
+    << "        " << item(n, "Float", 8, "/particles/y") << "\n"
+    << "        " << item(n, "Float", 8, "/particles/z") << "\n"
+    << "      </Geometry>\n"
+    << "      <Attribute Name=\"radius\" AttributeType=\"Scalar\" Center=\"Node\">\n"
+    << "        " << item(n, "Float", 8, "/particles/radius") << "\n"
+    << "      </Attribute>\n"
+    << "      <Attribute Name=\"fraction\" AttributeType=\"Scalar\" Center=\"Node\">\n"
+    << "        " << item(n, "Int", 4, "/particles/fraction") << "\n"
+    << "      </Attribute>\n"
+    << "    </Grid>\n"
+    << "  </Domain>\n"
+    << "</Xdmf>\n";
+  return x.str();
+}
+
+// fsync so that after rename() the new name never points at data still in the page cache.
+void sync_file(const std::string& name) {
+  const int fd = ::open(name.c_str(), O_RDONLY);
+  if (fd < 0) fail("cannot reopen " + name + " to sync it");
+  const int rc = ::fsync(fd);
+  ::close(fd);
+  if (rc != 0) fail("cannot sync " + name);
+}
+
+void write_text_file(const std::string& name, const std::string& text) {
+  std::FILE* f = std::fopen(name.c_str(), "wb");
+  if (!f) fail("cannot create " + name);
+  const bool written = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+  if (std::fclose(f) != 0 || !written) fail("cannot write " + name);
+  sync_file(name);
+}
+
+void rename_into_place(const std::string& from, const std::string& to) {
+  if (std::rename(from.c_str(), to.c_str()) != 0) fail("cannot rename " + from + " to " + to);
+}
+
+// Makes the renames themselves durable; best effort, as not every file system allows it.
+void sync_directory(const fs::path& dir) {
+  const int fd = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY);
+  if (fd < 0) return;
+  ::fsync(fd);
+  ::close(fd);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Reading.
+
+// H5Lexists tells "absent" (0) from "unreadable" (< 0, i.e. damaged metadata).
+bool has_link(hid_t file, const std::string& name) {
+  const htri_t exists = H5Lexists(file, name.c_str(), H5P_DEFAULT);
+  if (exists < 0) fail(kCorrupt + " (cannot look up " + name + ")");
+  return exists > 0;
+}
+
+Handle open_group(hid_t file, const std::string& name) {
+  if (!has_link(file, name)) fail("missing " + name);
+  Handle group(H5Gopen2(file, name.c_str(), H5P_DEFAULT), H5Gclose);
+  if (!group.ok()) fail(kCorrupt + " (cannot open group " + name + ")");
+  return group;
+}
+
+void require_one_value(hid_t attr, const std::string& what) {
+  Handle space(H5Aget_space(attr), H5Sclose);
+  if (H5Sget_simple_extent_npoints(space.get()) != 1) fail(what + " must hold one value");
+}
+
+// Reads variable- or fixed-length string attributes (h5py writes either).
+std::string read_string(hid_t attr, const std::string& what) {
+  Handle type(H5Aget_type(attr), H5Tclose);
+  if (H5Tget_class(type.get()) != H5T_STRING) fail(what + " is not a string");
+  require_one_value(attr, what);
+  Handle memory(H5Tcopy(H5T_C_S1), H5Tclose);
+  H5Tset_cset(memory.get(), H5Tget_cset(type.get()));
+  if (H5Tis_variable_str(type.get()) > 0) {
+    H5Tset_size(memory.get(), H5T_VARIABLE);
+    char* text = nullptr;
+    if (H5Aread(attr, memory.get(), &text) < 0) fail(kCorrupt + " (cannot read " + what + ")");
+    std::string out = text ? text : "";
+    H5free_memory(text);
+    return out;
+  }
+  const std::size_t size = H5Tget_size(type.get());
+  std::string out(size, '\0');
+  // Same size and padding as stored, so the conversion cannot drop a character.
+  H5Tset_size(memory.get(), size);
+  H5Tset_strpad(memory.get(), H5Tget_strpad(type.get()));
+  if (size == 0 || H5Aread(attr, memory.get(), out.data()) < 0)
+    fail(kCorrupt + " (cannot read " + what + ")");
+  if (const auto end = out.find('\0'); end != std::string::npos) out.resize(end);
+  if (H5Tget_strpad(type.get()) == H5T_STR_SPACEPAD)
+    out.erase(out.find_last_not_of(' ') + 1);  // npos + 1 == 0 clears an all-space value
+  return out;
+}
+
+std::optional<std::string> read_root_string(hid_t file, const char* name) {
+  const htri_t exists = H5Aexists(file, name);
+  if (exists < 0) fail(kCorrupt + " (cannot look up root attribute '" + name + "')");
+  if (exists == 0) return std::nullopt;
+  Handle attr(H5Aopen(file, name, H5P_DEFAULT), H5Aclose);
+  if (!attr.ok()) fail(kCorrupt + " (cannot open root attribute '" + name + "')");
+  return read_string(attr.get(), std::string("root attribute '") + name + "'");
+}
+
+// Creation order where the writer tracked it (tamp does), otherwise name order.
+template <class Iterate>
+std::vector<std::string> names_in_order(Iterate iterate, const std::string& where) {
+  std::vector<std::string> names;
+  if (iterate(H5_INDEX_CRT_ORDER, names) < 0) {
+    names.clear();
+    if (iterate(H5_INDEX_NAME, names) < 0) fail(kCorrupt + " (cannot list " + where + ")");
+  }
+  return names;
+}
+
+herr_t collect_attribute(hid_t, const char* name, const H5A_info_t*, void* names) {
+  try {
+    static_cast<std::vector<std::string>*>(names)->emplace_back(name);
+    return 0;
+  } catch (...) {
+    return -1;  // exceptions must not cross HDF5's C frames
+  }
+}
+
+herr_t collect_link(hid_t, const char* name, const H5L_info_t*, void* names) {
+  try {
+    static_cast<std::vector<std::string>*>(names)->emplace_back(name);
+    return 0;
+  } catch (...) {
+    return -1;
+  }
+}
+
+std::vector<std::string> attribute_names(hid_t obj, const std::string& where) {
+  return names_in_order(
+      [obj](H5_index_t index, std::vector<std::string>& names) {
+        hsize_t position = 0;
+        return H5Aiterate2(obj, index, H5_ITER_INC, &position, collect_attribute, &names);
+      },
+      "attributes of " + where);
+}
+
+std::vector<std::string> link_names(hid_t group, const std::string& where) {
+  return names_in_order(
+      [group](H5_index_t index, std::vector<std::string>& names) {
+        hsize_t position = 0;
+        return H5Literate(group, index, H5_ITER_INC, &position, collect_link, &names);
+      },
+      where);
+}
+
+void read_results_attributes(hid_t results, ResultData& r) {
+  for (const std::string& name : attribute_names(results, "/results")) {
+    const std::string what = "/results attribute '" + name + "'";
+    Handle attr(H5Aopen(results, name.c_str(), H5P_DEFAULT), H5Aclose);
+    if (!attr.ok()) fail(kCorrupt + " (cannot open " + what + ")");
+    Handle type(H5Aget_type(attr.get()), H5Tclose);
+    const H5T_class_t type_class = H5Tget_class(type.get());
+    if (type_class == H5T_STRING) {
+      r.strings.emplace_back(name, read_string(attr.get(), what));
+    } else if (type_class == H5T_FLOAT || type_class == H5T_INTEGER) {
+      require_one_value(attr.get(), what);
+      double value = 0;
+      if (H5Aread(attr.get(), H5T_NATIVE_DOUBLE, &value) < 0)
+        fail(kCorrupt + " (cannot read " + what + ")");
+      r.scalars.emplace_back(name, value);
+    } else {
+      fail(what + " is neither a number nor a string");
+    }
+  }
+}
+
+// A 1-D dataset, or n x cols when cols > 1, returned row-major.
+template <class T>
+std::vector<T> read_dataset(hid_t file, const std::string& name, hsize_t cols = 1) {
+  if (!has_link(file, name)) fail("missing " + name);
+  Handle dataset(H5Dopen2(file, name.c_str(), H5P_DEFAULT), H5Dclose);
+  if (!dataset.ok()) fail(kCorrupt + " (cannot open dataset " + name + ")");
+  Handle space(H5Dget_space(dataset.get()), H5Sclose);
+  const int rank = cols == 1 ? 1 : 2;
+  hsize_t dims[2] = {0, 0};
+  if (H5Sget_simple_extent_ndims(space.get()) != rank ||
+      H5Sget_simple_extent_dims(space.get(), dims, nullptr) < 0 || (rank == 2 && dims[1] != cols))
+    fail(name + " must be " + (rank == 1 ? "1-D" : "n x " + std::to_string(cols)));
+  Handle type(H5Dget_type(dataset.get()), H5Tclose);
+  const H5T_class_t type_class = H5Tget_class(type.get());
+  if (type_class != H5T_FLOAT && type_class != H5T_INTEGER) fail(name + " is not numeric");
+  std::vector<T> values(dims[0] * cols);
+  if (!values.empty() &&
+      H5Dread(dataset.get(), memory_type<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()) < 0)
+    fail(kCorrupt + " (cannot read " + name + ")");
+  return values;
+}
+
+std::vector<std::pair<std::string, std::vector<double>>> read_columns(hid_t file,
+                                                                      const std::string& group) {
+  std::vector<std::pair<std::string, std::vector<double>>> columns;
+  Handle g = open_group(file, group);
+  for (const std::string& name : link_names(g.get(), group))
+    columns.emplace_back(name, read_dataset<double>(file, group + "/" + name));
+  return columns;
+}
+
+ResultData read_hdf5(const std::string& path, bool with_arrays) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) fail("no such file");
+  if (fs::is_directory(path, ec)) fail("is a directory, not a result file");
+  const htri_t is_hdf5 = H5Fis_hdf5(path.c_str());
+  if (is_hdf5 < 0) fail("cannot open for reading");
+  if (is_hdf5 == 0) fail("not a tamp result file (not an HDF5 file)");
+  Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+  // STRONG: closing the file also closes whatever an error path left open.
+  H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG);
+  Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose);
+  if (!file.ok()) fail(kCorrupt);
+  const hid_t f = file.get();
+
+  ResultData r;
+  const auto version = read_root_string(f, "tamp_version");
+  if (!version) fail("not a tamp result file (no root attribute tamp_version)");
+  r.version = *version;
+  r.git_commit = read_root_string(f, "git_commit").value_or("");
+  r.config_text = read_root_string(f, "config").value_or("");
+  read_results_attributes(open_group(f, "/results").get(), r);
+  if (!with_arrays) return r;
+
+  open_group(f, "/particles");
+  r.x = read_dataset<double>(f, "/particles/x");
+  r.y = read_dataset<double>(f, "/particles/y");
+  r.z = read_dataset<double>(f, "/particles/z");
+  r.radius = read_dataset<double>(f, "/particles/radius");
+  r.fraction = read_dataset<int32_t>(f, "/particles/fraction");
+  open_group(f, "/contacts");
+  r.ci = read_dataset<int32_t>(f, "/contacts/i");
+  r.cj = read_dataset<int32_t>(f, "/contacts/j");
+  r.normal_force = read_dataset<double>(f, "/contacts/normal_force");
+  r.tangential_force = read_dataset<double>(f, "/contacts/tangential_force", 3);
+  r.history = read_columns(f, "/history");
+  if (has_link(f, "/psd")) r.psd = read_columns(f, "/psd");
+  check_lengths(r);
+  return r;
+}
+
+}  // namespace
+
+void write_result(const std::string& path, const ResultData& r) {
+  const std::string tmp = path + ".tmp";
+  const fs::path xdmf = fs::path(path).replace_extension(".xdmf");
+  const std::string xdmf_tmp = xdmf.string() + ".tmp";
+  try {
+    if (xdmf == fs::path(path)) fail("a result file must not have the extension .xdmf");
+    check_result(r);
+    {
+      QuietHdf5 quiet;
+      write_hdf5(tmp, r);
+    }
+    sync_file(tmp);
+    write_text_file(xdmf_tmp, xdmf_text(fs::path(path).filename().string(), r.x.size()));
+    // The .xdmf goes first, so a complete PATH always has its companion.
+    rename_into_place(xdmf_tmp, xdmf.string());
+    rename_into_place(tmp, path);
+    sync_directory(fs::path(path).parent_path());
+  } catch (const std::runtime_error& e) {
+    std::remove(tmp.c_str());
+    std::remove(xdmf_tmp.c_str());
+    throw std::runtime_error(path + ": " + e.what());
+  }
+}
+
+ResultData read_result(const std::string& path, bool with_arrays) {
+  QuietHdf5 quiet;
+  try {
+    return read_hdf5(path, with_arrays);
+  } catch (const std::runtime_error& e) {
+    quiet.stay_quiet();
+    throw std::runtime_error(path + ": " + e.what());
+  } catch (const std::exception&) {
+    quiet.stay_quiet();
+    // bad_alloc or length_error: a damaged dataspace claimed an impossible size.
+    throw std::runtime_error(path + ": " + kCorrupt + " (implausible dataset size)");
+  }
+}
+
+}  // namespace tamp

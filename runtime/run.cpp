@@ -1,0 +1,276 @@
+#include "runtime/run.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <numeric>
+#include <stdexcept>
+
+#include "runtime/measure.hpp"
+#include "runtime/mixture.hpp"
+#include "runtime/packing.hpp"
+#include "runtime/protocol.hpp"
+#include "runtime/result_io.hpp"
+#include "runtime/scene.hpp"
+
+namespace tamp {
+namespace {
+
+struct Built {
+  Scene scene;
+  bool generated = true;
+  double achieved_fc = 0.0;
+  long n_coarse = 0, n_fines = 0;
+  std::vector<std::string> warnings;
+};
+
+void set_material(Scene& s, const MaterialConfig& m) {
+  s.density = m.density;
+  s.material.shear_modulus = m.shear_modulus;
+  s.material.poisson_ratio = m.poisson_ratio;
+  s.material.friction = m.friction;
+  s.material.normal_damping = m.normal_damping;
+  s.material.tangential_damping = m.tangential_damping;
+}
+
+Built build_scene(const Config& cfg) {
+  Built b;
+  const SampleConfig& sc = cfg.sample;
+  if (sc.boundary != "walls")
+    throw std::runtime_error(cfg.source + ": sample.boundary: \"" + sc.boundary +
+                             "\" is not available in tamp run yet (only \"walls\")");
+  std::vector<double> x, y, z, r;
+  std::vector<std::int32_t> frac;
+  std::array<double, 3> box{};
+  if (!sc.packing.empty()) {
+    Packing p;
+    try {
+      p = read_packing(sc.packing);
+    } catch (const std::exception& e) {
+      throw std::runtime_error(cfg.source + ": sample.packing: " + e.what());
+    }
+    x = p.x, y = p.y, z = p.z, r = p.r;
+    box = p.box;
+    // Fractions from the size gap: fines are spheres below the geometric mean of the
+    // smallest and largest diameter when they differ by more than the in-fraction spread (2x).
+    const auto [mn, mx] = std::minmax_element(r.begin(), r.end());
+    const double cut = (*mx / *mn > 2.0) ? std::sqrt(*mn * *mx) : 0.0;
+    frac.resize(r.size());
+    double mf = 0.0, mt = 0.0;
+    for (std::size_t i = 0; i < r.size(); ++i) {
+      frac[i] = r[i] < cut ? 1 : 0;
+      const double m = r[i] * r[i] * r[i];
+      mt += m;
+      if (frac[i]) mf += m, ++b.n_fines;
+      else ++b.n_coarse;
+    }
+    b.achieved_fc = mf / mt;
+    b.generated = false;
+  } else {
+    MixtureSpec spec;
+    spec.fines_content = sc.fines_content;
+    spec.psr = sc.psr;
+    spec.coarse_diameter = sc.coarse_diameter;
+    spec.size_lo = sc.size_range[0];
+    spec.size_hi = sc.size_range[1];
+    spec.particles = sc.particles;
+    spec.seed = static_cast<std::uint64_t>(sc.seed);
+    spec.initial_solid_fraction = sc.initial_solid_fraction;
+    Mixture m = generate_mixture(spec);
+    x = m.x, y = m.y, z = m.z, r = m.radius, frac = m.fraction;
+    box = {m.box_edge, m.box_edge, m.box_edge};
+    b.achieved_fc = m.achieved_fc;
+    b.n_coarse = m.n_coarse;
+    b.n_fines = m.n_fines;
+    b.warnings = m.warnings;
+  }
+  Scene& s = b.scene;
+  set_material(s, cfg.material);
+  s.ps.resize(static_cast<std::int64_t>(r.size()));
+  for (std::size_t i = 0; i < r.size(); ++i) {
+    s.ps.x[i] = x[i], s.ps.y[i] = y[i], s.ps.z[i] = z[i];
+    s.ps.set_sphere(static_cast<std::int64_t>(i), r[i], s.density);
+    s.ps.fraction[i] = frac[i];
+  }
+  s.has_walls = true;
+  s.walls.position = {0.0, box[0], 0.0, box[1], 0.0, box[2]};
+  // Automatic skin: 10 % of the smallest radius; quasi-static motion keeps rebuilds rare.
+  const double rmin = *std::min_element(r.begin(), r.end());
+  s.skin = cfg.prepare.skin > 0 ? cfg.prepare.skin : 0.2 * rmin;
+  s.set_model(ContactModel::Frictionless);
+  return b;
+}
+
+template <class T>
+std::vector<T> in_user_order(const Scene& s, const AlignedVector<T>& a) {
+  std::vector<T> out(static_cast<std::size_t>(s.ps.n));
+  for (std::int64_t i = 0; i < s.ps.n; ++i) out[s.ps.id[i]] = a[i];
+  return out;
+}
+
+double nan_to_json(double v) { return v; }
+
+}  // namespace
+
+nlohmann::json run_protocol(const Config& cfg, const std::string& out_path, int threads) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (threads > 0) omp_set_num_threads(threads);
+  if (cfg.probe.method != "dynamic")
+    throw std::runtime_error(cfg.source + ": probe.method: \"" + cfg.probe.method +
+                             "\" is not available yet (only \"dynamic\")");
+  Built b = build_scene(cfg);
+  Scene& s = b.scene;
+  History hist;
+  Progress progress(cfg.output.progress);
+
+  PrepareSettings ps;
+  ps.confining_stress = cfg.prepare.confining_stress;
+  ps.unbalanced_ratio = cfg.prepare.unbalanced_ratio;
+  ps.stress_tolerance = cfg.prepare.stress_tolerance;
+  ps.local_damping = cfg.prepare.local_damping;
+  ps.time_step_safety = cfg.prepare.time_step_safety;
+  ps.servo_gain = cfg.prepare.servo_gain;
+  ps.max_wall_speed = cfg.prepare.max_wall_speed;
+  ps.relax_steps = b.generated ? cfg.prepare.relax_steps : 0;
+  ps.relax_reset_interval = cfg.prepare.relax_reset_interval;
+  ps.max_steps = cfg.prepare.max_steps;
+  ps.check_interval = cfg.prepare.check_interval;
+  ps.history_interval = cfg.output.history_interval;
+
+  std::vector<StageTiming> stages;
+  if (ps.relax_steps > 0) stages.push_back(relax_overlaps(s, ps, hist, progress));
+  if (cfg.prepare.method == "fire") stages.push_back(compress_fire(s, ps, hist, progress));
+  else stages.push_back(compress_isotropic(s, ps, hist, progress));
+  const ContactCounts cc = contact_counts(s);
+  const SampleState st = sample_state(s);
+  std::vector<double> diam(static_cast<std::size_t>(s.ps.n));
+  for (std::int64_t i = 0; i < s.ps.n; ++i) diam[i] = 2.0 * s.ps.radius[i];
+  const PsdStats psd = psd_stats(diam);
+  const double dt_prepare = s.dt;
+
+  ProbeSettings pb;
+  pb.shear_strain = cfg.probe.shear_strain;
+  pb.strain_rate = cfg.probe.strain_rate;
+  pb.confining_stress = cfg.prepare.confining_stress;
+  pb.sliding = cfg.probe.sliding;
+  pb.friction = cfg.material.friction;
+  pb.servo_gain = cfg.prepare.servo_gain;
+  pb.local_damping = cfg.prepare.local_damping;
+  pb.max_steps = cfg.probe.max_steps;
+  pb.history_interval = cfg.output.history_interval;
+  ProbeResult pr = triaxial_probe(s, pb, hist, progress);
+  stages.push_back(pr.timing);
+  progress.done();
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  nlohmann::json j;
+  j["G0"] = pr.G0;
+  j["G0_contact"] = pr.G0_contact;
+  j["void_ratio"] = st.void_ratio;
+  j["CN_m"] = cc.cn_m;
+  j["CN_rattler_free"] = cc.cn_rattler_free;
+  j["n_rattlers"] = cc.n_rattlers;
+  j["Nc"] = cc.nc;
+  j["Np"] = cc.np;
+  j["Np0"] = cc.np0;
+  j["Np1"] = cc.np1;
+  j["Np0_coarse"] = cc.np0_by_fraction[0];
+  j["Np0_fines"] = cc.np0_by_fraction[1];
+  j["Np1_coarse"] = cc.np1_by_fraction[0];
+  j["Np1_fines"] = cc.np1_by_fraction[1];
+  j["contacts_coarse_coarse"] = cc.coarse_coarse;
+  j["contacts_coarse_fine"] = cc.coarse_fine;
+  j["contacts_fine_fine"] = cc.fine_fine;
+  j["mean_stress"] = st.mean_stress;
+  j["stress_xx"] = st.wall_stress[0];
+  j["stress_yy"] = st.wall_stress[1];
+  j["stress_zz"] = st.wall_stress[2];
+  j["contact_mean_stress"] =
+      (st.contact_stress[0][0] + st.contact_stress[1][1] + st.contact_stress[2][2]) / 3.0;
+  j["unbalanced_ratio"] = st.unbalanced_ratio;
+  j["fines_content"] = b.achieved_fc;
+  j["fines_content_requested"] = cfg.sample.fines_content;
+  j["psr"] = cfg.sample.psr;
+  j["seed"] = cfg.sample.seed;
+  j["n_coarse"] = b.n_coarse;
+  j["n_fines"] = b.n_fines;
+  j["d10"] = nan_to_json(psd.d10);
+  j["d30"] = nan_to_json(psd.d30);
+  j["d50"] = nan_to_json(psd.d50);
+  j["d60"] = nan_to_json(psd.d60);
+  j["Cu"] = psd.cu_defined ? nlohmann::json(psd.cu) : nlohmann::json(nullptr);
+  j["cu_note"] = psd.cu_note;
+  j["confining_stress"] = cfg.prepare.confining_stress;
+  j["shear_modulus_particle"] = cfg.material.shear_modulus;
+  j["gamma"] = pr.gamma;
+  j["d_sigma1"] = pr.d_sigma1;
+  j["d_eps1"] = pr.d_eps1;
+  j["d_eps2"] = pr.d_eps2;
+  j["d_eps3"] = pr.d_eps3;
+  j["probe_strain_rate"] = pr.strain_rate;
+  j["probe_max_kinetic_ratio"] = pr.max_kinetic_ratio;
+  j["probe_max_unbalanced_ratio"] = pr.max_unbalanced_ratio;
+  j["probe_quasi_static"] = pr.quasi_static;
+  j["dt"] = dt_prepare;
+  j["steps"] = s.step_count;
+  j["rebuilds"] = s.rebuilds;
+  j["threads"] = omp_get_max_threads();
+  for (const auto& t : stages) {
+    j["steps_" + t.name] = t.steps;
+    j["wall_s_" + t.name] = t.wall_s;
+  }
+  j["warnings"] = b.warnings;
+  j["wall_s"] = wall_s;
+
+  ResultData out;
+  out.version = TAMP_VERSION;
+  out.git_commit = TAMP_GIT_COMMIT;
+  out.config_text = cfg.text;
+  for (auto& [k, v] : j.items()) {
+    if (v.is_number()) out.scalars.emplace_back(k, v.get<double>());
+    else if (v.is_boolean()) out.scalars.emplace_back(k, v.get<bool>() ? 1.0 : 0.0);
+    else if (v.is_string()) out.strings.emplace_back(k, v.get<std::string>());
+    else if (v.is_null()) out.scalars.emplace_back(k, std::nan(""));
+  }
+  std::string warn;
+  for (const auto& w : b.warnings) warn += (warn.empty() ? "" : "; ") + w;
+  out.strings.emplace_back("warnings", warn);
+  out.x = in_user_order(s, s.ps.x);
+  out.y = in_user_order(s, s.ps.y);
+  out.z = in_user_order(s, s.ps.z);
+  out.radius = in_user_order(s, s.ps.radius);
+  out.fraction = in_user_order(s, s.ps.fraction);
+  for (std::int64_t p = 0; p < s.list.size(); ++p) {
+    if (s.state.fn[p] <= 0.0) continue;
+    const std::int32_t i = s.list.pair_i[p], jj = s.list.pair_j[p];
+    out.ci.push_back(s.ps.id[i]);
+    out.cj.push_back(s.ps.id[jj]);
+    out.normal_force.push_back(s.state.fn[p]);
+    const bool t = !s.state.sx.empty();
+    out.tangential_force.push_back(t ? s.state.sx[p] : 0.0);
+    out.tangential_force.push_back(t ? s.state.sy[p] : 0.0);
+    out.tangential_force.push_back(t ? s.state.sz[p] : 0.0);
+  }
+  for (std::size_t c = 0; c < hist.names.size(); ++c)
+    out.history.emplace_back(hist.names[c], hist.columns[c]);
+  out.psd.emplace_back("diameter", psd.diameter);
+  out.psd.emplace_back("passing", psd.passing);
+  if (!out_path.empty()) write_result(out_path, out);
+  return j;
+}
+
+nlohmann::json result_summary(const std::string& path) {
+  ResultData r = read_result(path, false);
+  nlohmann::json j;
+  for (auto& [k, v] : r.scalars) j[k] = std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+  for (auto& [k, v] : r.strings) j[k] = v;
+  j["tamp_version"] = r.version;
+  j["git_commit"] = r.git_commit;
+  return j;
+}
+
+}  // namespace tamp

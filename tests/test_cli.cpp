@@ -1,0 +1,132 @@
+// The `tamp` command line end to end: bad input gives one line and a non-zero exit with no
+// output file; a small mixture reproduces its stored results and is bitwise identical for 1
+// and 2 threads.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+struct Result {
+  int status;
+  std::string out, err;
+};
+fs::path scratch() {
+  static fs::path d = [] {
+    fs::path p = fs::temp_directory_path() / ("tamp_cli_" + std::to_string(::getpid()));
+    fs::create_directories(p);
+    return p;
+  }();
+  return d;
+}
+Result run(const std::string& args) {
+  const fs::path out = scratch() / "stdout", err = scratch() / "stderr";
+  const std::string cmd = std::string(TAMP_BINARY) + " " + args + " >" + out.string() + " 2>" +
+                          err.string();
+  const int rc = std::system(cmd.c_str());
+  auto slurp = [](const fs::path& p) {
+    std::ifstream f(p);
+    std::stringstream s;
+    s << f.rdbuf();
+    return s.str();
+  };
+  return {WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, slurp(out), slurp(err)};
+}
+fs::path write(const std::string& name, const std::string& text) {
+  const fs::path p = scratch() / name;
+  std::ofstream(p) << text;
+  return p;
+}
+}  // namespace
+
+struct BadConfig {
+  const char* name;
+  const char* toml;
+  const char* expect;  // substring of the one-line message
+};
+
+class CliBadConfig : public ::testing::TestWithParam<BadConfig> {};
+
+TEST_P(CliBadConfig, OneLineErrorNonZeroExitNoOutput) {
+  const BadConfig& c = GetParam();
+  const fs::path cfg = write(std::string(c.name) + ".toml", c.toml);
+  const fs::path out = scratch() / (std::string(c.name) + ".h5");
+  Result r = run("run " + cfg.string() + " -o " + out.string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.err.find(c.expect), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(cfg.filename().string()), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_FALSE(fs::exists(out.string() + ".tmp"));
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Kinds, CliBadConfig,
+    ::testing::Values(BadConfig{"unknown_key", "[sample]\ncolour = 1\n", "sample.colour"},
+                      BadConfig{"unknown_section", "[samples]\npsr = 2\n", "samples"},
+                      BadConfig{"wrong_type", "[sample]\nparticles = \"many\"\n", "sample.particles"},
+                      BadConfig{"fc_range", "[sample]\nfines_content = 1.5\n", "sample.fines_content"},
+                      BadConfig{"psr_range", "[sample]\npsr = 0.5\n", "sample.psr"},
+                      BadConfig{"negative_size", "[sample]\ncoarse_diameter = -0.01\n", "sample.coarse_diameter"},
+                      BadConfig{"nan", "[prepare]\nconfining_stress = nan\n", "prepare.confining_stress"},
+                      BadConfig{"syntax", "[sample\npsr = 2\n", "syntax"},
+                      BadConfig{"bad_packing", "[sample]\npacking = \"/nonexistent/pack.txt\"\n", "pack.txt"}),
+    [](const auto& info) { return std::string(info.param.name); });
+
+TEST(Cli, BadOverrideAndMissingFile) {
+  Result r = run("run " + write("ok.toml", "").string() + " --set sample.psr=0.1 -o " +
+                 (scratch() / "x.h5").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.err.find("sample.psr"), std::string::npos) << r.err;
+  r = run("run /nonexistent/config.toml");
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.err.find("/nonexistent/config.toml"), std::string::npos) << r.err;
+  r = run("info " + write("garbage.h5", "not hdf5").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.err.find("garbage.h5"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+}
+
+TEST(Cli, BadPackingLineNamesFileAndLine) {
+  const fs::path p = write("bad_pack.txt", "2 0.01 0.01 0.01\n0.001 0.001 0.001 0.0005\n0.002 0.002 nan 0.0005\n");
+  Result r = run("bench-scene " + p.string() + " --steps 1");
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.err.find("bad_pack.txt:3"), std::string::npos) << r.err;
+}
+
+// Regression: configs/ci/tiny.toml against tests/data/regression_tiny.json, stored by this
+// build. Same build and machine: the run is deterministic, so the numbers agree to rounding.
+// Another compiler or libm may change the last bits of the generated mixture, and the packing
+// process amplifies them into a different (statistically equivalent) sample: the tolerances
+// are the seed-to-seed scatter of this small sample (G0 5 %, e 2 %, CN_m 5 %).
+TEST(Cli, SmallMixtureRegressionAndThreadIndependence) {
+  const std::string cfg = std::string(TAMP_SOURCE_DIR) + "/configs/ci/tiny.toml";
+  Result a = run("run " + cfg + " --threads 1 -o " + (scratch() / "tiny1.h5").string());
+  Result b = run("run " + cfg + " --threads 2 -o " + (scratch() / "tiny2.h5").string());
+  ASSERT_EQ(a.status, 0) << a.err;
+  ASSERT_EQ(b.status, 0) << b.err;
+  auto ja = nlohmann::json::parse(a.out.substr(a.out.rfind('{')));
+  auto jb = nlohmann::json::parse(b.out.substr(b.out.rfind('{')));
+  for (const char* k : {"G0", "G0_contact", "void_ratio", "CN_m", "Nc", "Np0", "Np1", "steps",
+                        "unbalanced_ratio", "d_sigma1", "gamma"})
+    EXPECT_EQ(ja[k].dump(), jb[k].dump()) << k << ": 1 and 2 threads differ";
+  std::ifstream gf(std::string(TAMP_SOURCE_DIR) + "/tests/data/regression_tiny.json");
+  auto g = nlohmann::json::parse(gf);
+  EXPECT_NEAR(ja["G0"].get<double>() / g["G0"].get<double>(), 1.0, 0.05);
+  EXPECT_NEAR(ja["void_ratio"].get<double>() / g["void_ratio"].get<double>(), 1.0, 0.02);
+  EXPECT_NEAR(ja["CN_m"].get<double>() / g["CN_m"].get<double>(), 1.0, 0.05);
+  EXPECT_TRUE(ja["probe_quasi_static"].get<bool>());
+  EXPECT_TRUE(fs::exists(scratch() / "tiny1.h5"));
+  EXPECT_TRUE(fs::exists(scratch() / "tiny1.xdmf"));
+  Result info = run("info --json " + (scratch() / "tiny1.h5").string());
+  ASSERT_EQ(info.status, 0) << info.err;
+  auto ji = nlohmann::json::parse(info.out);
+  EXPECT_EQ(ji["G0"].dump(), ja["G0"].dump());
+}
