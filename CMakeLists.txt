@@ -75,7 +75,10 @@ if(TAMP_TESTS)
                              TAMP_BINARY="$<TARGET_FILE:tamp>")
   add_dependencies(tamp_tests tamp)
   include(GoogleTest)
-  gtest_discover_tests(tamp_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  # Tests run side by side under ctest -j: one OpenMP thread each unless a test asks for more,
+  # and passive waiting so oversubscribed threads do not spin.
+  gtest_discover_tests(tamp_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600
+                       ENVIRONMENT "OMP_NUM_THREADS=1;OMP_WAIT_POLICY=PASSIVE")
 endif()
 
 if(TAMP_BENCH)

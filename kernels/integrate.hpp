@@ -10,13 +10,14 @@
 
 namespace tamp {
 
+// Branch-free so the loop vectorises; sign(0) = 0 as in PFC.
 inline double damped(double f, double v, double alpha) {
-  const double s = v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0);
-  return f - alpha * std::fabs(f) * s;
+  const double d = v != 0.0 ? std::copysign(alpha * std::fabs(f), v) : 0.0;
+  return f - d;
 }
 
-template <bool Rotation>
-void integrate(ParticleStore& ps, double dt, double alpha) {
+template <bool Rotation, bool Damped = true>
+void integrate_kernel(ParticleStore& ps, double dt, double alpha) {
   const std::int64_t n = ps.n;
   double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
   double *vx = ps.vx.data(), *vy = ps.vy.data(), *vz = ps.vz.data();
@@ -27,19 +28,38 @@ void integrate(ParticleStore& ps, double dt, double alpha) {
   TAMP_PARALLEL_FOR
   for (std::int64_t i = 0; i < n; ++i) {
     const double a = im[i] * dt;
-    vx[i] += damped(fx[i], vx[i], alpha) * a;
-    vy[i] += damped(fy[i], vy[i], alpha) * a;
-    vz[i] += damped(fz[i], vz[i], alpha) * a;
+    if constexpr (Damped) {
+      vx[i] += damped(fx[i], vx[i], alpha) * a;
+      vy[i] += damped(fy[i], vy[i], alpha) * a;
+      vz[i] += damped(fz[i], vz[i], alpha) * a;
+    } else {
+      vx[i] += fx[i] * a;
+      vy[i] += fy[i] * a;
+      vz[i] += fz[i] * a;
+    }
     x[i] += vx[i] * dt;
     y[i] += vy[i] * dt;
     z[i] += vz[i] * dt;
     if constexpr (Rotation) {
       const double b = ii[i] * dt;
-      wx[i] += damped(tx[i], wx[i], alpha) * b;
-      wy[i] += damped(ty[i], wy[i], alpha) * b;
-      wz[i] += damped(tz[i], wz[i], alpha) * b;
+      if constexpr (Damped) {
+        wx[i] += damped(tx[i], wx[i], alpha) * b;
+        wy[i] += damped(ty[i], wy[i], alpha) * b;
+        wz[i] += damped(tz[i], wz[i], alpha) * b;
+      } else {
+        wx[i] += tx[i] * b;
+        wy[i] += ty[i] * b;
+        wz[i] += tz[i] * b;
+      }
     }
   }
+}
+
+// Undamped scenes (alpha = 0) skip the damping arithmetic entirely.
+template <bool Rotation>
+void integrate(ParticleStore& ps, double dt, double alpha) {
+  if (alpha > 0.0) integrate_kernel<Rotation, true>(ps, dt, alpha);
+  else integrate_kernel<Rotation, false>(ps, dt, alpha);
 }
 
 }  // namespace tamp
