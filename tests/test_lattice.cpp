@@ -97,3 +97,53 @@ TEST(Lattice, SimpleCubicBetweenServoWallsMatchesClosedForm) {
   std::printf("SC lattice: G0 %.6e closed form %.6e (ratio %.5f), contact-stress G0 %.6e, steps %ld\n", r.G0, cf.G0, r.G0 / cf.G0, r.G0_contact, r.timing.steps);
   EXPECT_TRUE(r.quasi_static) << "kinetic ratio " << r.max_kinetic_ratio;
 }
+
+// Servo: the wall stress of the crystal approaches the target without oscillating (after
+// first coming within 5 % it overshoots by less than 1 % and crosses the target at most
+// twice), and the equilibrium criteria hold when compression reports success.
+// The oscillation at larger gains is a stiff-sample effect (wall contact stiffness stands in
+// for the sample's): detecting it in general belongs to the methods issue.
+TEST(Servo, WallStressConvergesWithoutOscillation) {
+  const int n = 5;
+  const double R = 1e-3, sigma0 = 200e3;
+  Scene s = test::empty_scene(n * n * n, false, 1.0);
+  int k = 0;
+  for (int ix = 0; ix < n; ++ix)
+    for (int iy = 0; iy < n; ++iy)
+      for (int iz = 0; iz < n; ++iz, ++k) {
+        s.ps.set_sphere(k, R, s.density);
+        s.ps.x[k] = R + 2 * R * ix;
+        s.ps.y[k] = R + 2 * R * iy;
+        s.ps.z[k] = R + 2 * R * iz;
+      }
+  s.has_walls = true;
+  s.walls.position = {0, 2 * R * n, 0, 2 * R * n, 0, 2 * R * n};
+  s.skin = 0.05 * R;
+  History h;
+  Progress pr(false);
+  PrepareSettings p;
+  p.confining_stress = sigma0;
+  p.unbalanced_ratio = 1e-6;
+  p.stress_tolerance = 1e-4;
+  p.history_interval = 10;
+  // Measured on this crystal: gain 0.5 overshoots by 2.5 % and crosses the target 13 times
+  // before settling, 0.2 by 1.8 % (16 crossings); 0.1 and 0.05 approach monotonically.
+  p.servo_gain = 0.1;
+  compress_isotropic(s, p, h, pr);
+  const auto& szz = h.columns[6];
+  ASSERT_GT(szz.size(), 10u);
+  std::size_t first = 0;
+  while (first < szz.size() && std::fabs(szz[first] - sigma0) > 0.05 * sigma0) ++first;
+  ASSERT_LT(first, szz.size());
+  int crossings = 0;
+  double overshoot = 0.0;
+  for (std::size_t i = first; i < szz.size(); ++i) {
+    overshoot = std::max(overshoot, (szz[i] - sigma0) / sigma0);
+    if (i > first && (szz[i] - sigma0) * (szz[i - 1] - sigma0) < 0) ++crossings;
+  }
+  EXPECT_LT(overshoot, 0.01);
+  EXPECT_LE(crossings, 2);
+  const auto ws = wall_stresses(s);
+  for (double w : ws) EXPECT_NEAR(w / sigma0, 1.0, p.stress_tolerance);
+  EXPECT_LT(unbalanced_ratio(s), p.unbalanced_ratio);
+}
