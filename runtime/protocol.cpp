@@ -99,11 +99,18 @@ void Servo::apply(Scene& s) const {
   }
 }
 
+namespace {
+double min_radius(const Scene& s) {
+  double rmin = 1e300;
+  for (std::int64_t i = 0; i < s.ps.n; ++i) rmin = std::min(rmin, s.ps.radius[i]);
+  return rmin;
+}
+}  // namespace
+
 double reference_time_step(const Scene& s, double reference_stress) {
   // The lightest sphere with six contacts to a coarse neighbour (R* ~ r) under a contact force
   // of 4 sigma (2 r)^2: a floor on the stiffness that a sample at this stress will reach.
-  double rmin = 1e300;
-  for (std::int64_t i = 0; i < s.ps.n; ++i) rmin = std::min(rmin, s.ps.radius[i]);
+  const double rmin = min_radius(s);
   const double f = 4.0 * reference_stress * 4.0 * rmin * rmin;
   const double ov = std::pow(f / (s.material.normal_prefactor() * std::sqrt(rmin)), 2.0 / 3.0);
   double k = hertz_normal_stiffness(s.material, rmin, ov);
@@ -128,11 +135,6 @@ double max_stress_error(const Scene& s, double target, const std::array<bool, 6>
   for (int w = 0; w < 6; ++w)
     if (which[w]) e = std::max(e, std::fabs(sig[w] - target) / target);
   return e;
-}
-double min_radius(const Scene& s) {
-  double rmin = 1e300;
-  for (std::int64_t i = 0; i < s.ps.n; ++i) rmin = std::min(rmin, s.ps.radius[i]);
-  return rmin;
 }
 }  // namespace
 

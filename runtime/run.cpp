@@ -111,8 +111,6 @@ std::vector<T> in_user_order(const Scene& s, const AlignedVector<T>& a) {
   return out;
 }
 
-double nan_to_json(double v) { return v; }
-
 }  // namespace
 
 nlohmann::json run_protocol(const Config& cfg, const std::string& out_path, int threads) {
@@ -198,10 +196,10 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path, int 
   j["seed"] = cfg.sample.seed;
   j["n_coarse"] = b.n_coarse;
   j["n_fines"] = b.n_fines;
-  j["d10"] = nan_to_json(psd.d10);
-  j["d30"] = nan_to_json(psd.d30);
-  j["d50"] = nan_to_json(psd.d50);
-  j["d60"] = nan_to_json(psd.d60);
+  j["d10"] = psd.d10;
+  j["d30"] = psd.d30;
+  j["d50"] = psd.d50;
+  j["d60"] = psd.d60;
   j["Cu"] = psd.cu_defined ? nlohmann::json(psd.cu) : nlohmann::json(nullptr);
   j["cu_note"] = psd.cu_note;
   j["confining_stress"] = cfg.prepare.confining_stress;

@@ -52,11 +52,8 @@ Closed sc_closed_form(int n, double R, double sigma0, double gamma, const HertzM
   const double vs = n * n * n * 4.0 / 3.0 * M_PI * R * R * R;
   return {G0, G0t, L * L * L / vs - 1, L};
 }
-}  // namespace
-
-TEST(Lattice, SimpleCubicBetweenServoWallsMatchesClosedForm) {
-  const int n = 6;
-  const double R = 1e-3, sigma0 = 200e3;
+// n^3 touching spheres of radius R in a simple cubic lattice, walls touching the outer layer.
+Scene sc_crystal(int n, double R) {
   Scene s = test::empty_scene(n * n * n, false, 1.0);
   int k = 0;
   for (int ix = 0; ix < n; ++ix)
@@ -70,6 +67,14 @@ TEST(Lattice, SimpleCubicBetweenServoWallsMatchesClosedForm) {
   s.has_walls = true;
   s.walls.position = {0, 2 * R * n, 0, 2 * R * n, 0, 2 * R * n};
   s.skin = 0.05 * R;
+  return s;
+}
+}  // namespace
+
+TEST(Lattice, SimpleCubicBetweenServoWallsMatchesClosedForm) {
+  const int n = 6;
+  const double R = 1e-3, sigma0 = 200e3;
+  Scene s = sc_crystal(n, R);
   History h;
   Progress pr(false);
   PrepareSettings p;
@@ -106,19 +111,7 @@ TEST(Lattice, SimpleCubicBetweenServoWallsMatchesClosedForm) {
 TEST(Servo, WallStressConvergesWithoutOscillation) {
   const int n = 5;
   const double R = 1e-3, sigma0 = 200e3;
-  Scene s = test::empty_scene(n * n * n, false, 1.0);
-  int k = 0;
-  for (int ix = 0; ix < n; ++ix)
-    for (int iy = 0; iy < n; ++iy)
-      for (int iz = 0; iz < n; ++iz, ++k) {
-        s.ps.set_sphere(k, R, s.density);
-        s.ps.x[k] = R + 2 * R * ix;
-        s.ps.y[k] = R + 2 * R * iy;
-        s.ps.z[k] = R + 2 * R * iz;
-      }
-  s.has_walls = true;
-  s.walls.position = {0, 2 * R * n, 0, 2 * R * n, 0, 2 * R * n};
-  s.skin = 0.05 * R;
+  Scene s = sc_crystal(n, R);
   History h;
   Progress pr(false);
   PrepareSettings p;

@@ -276,7 +276,8 @@ TEST_F(ResultIo, MissingResultsGroupIsReported) {
 bool have_h5py() { return std::system("/usr/bin/python3 -c 'import h5py' >/dev/null 2>&1") == 0; }
 
 TEST_F(ResultIo, H5pyReadsTheFile) {
-  if (!have_h5py()) GTEST_SKIP() << "/usr/bin/python3 has no h5py";
+  // python3-h5py is a listed build dependency (tools/debian-packages.txt): missing is a failure.
+  ASSERT_TRUE(have_h5py()) << "/usr/bin/python3 has no h5py";
   tamp::write_result(file("out.h5"), sample());
   const std::string script =
       "import sys, h5py\n"
@@ -293,7 +294,8 @@ TEST_F(ResultIo, H5pyReadsTheFile) {
 }
 
 TEST_F(ResultIo, ReadsFixedLengthStringsWrittenByH5py) {
-  if (!have_h5py()) GTEST_SKIP() << "/usr/bin/python3 has no h5py";
+  // python3-h5py is a listed build dependency (tools/debian-packages.txt): missing is a failure.
+  ASSERT_TRUE(have_h5py()) << "/usr/bin/python3 has no h5py";
   // A file written by another tool: fixed-length byte strings, an integer attribute, and
   // no creation-order tracking (columns come back in name order).
   const std::string script =
