@@ -61,6 +61,12 @@ target_link_libraries(tamp_runtime PUBLIC tamp_kernels Eigen3::Eigen toml11::tom
 target_include_directories(tamp_runtime PUBLIC ${HDF5_C_INCLUDE_DIRS})
 target_compile_definitions(tamp_runtime PUBLIC TAMP_VERSION="${PROJECT_VERSION}"
                            TAMP_GIT_COMMIT="${TAMP_GIT_COMMIT}")
+if(TAMP_MPI)
+  # Only `tamp sweep` under mpirun uses MPI (to hand out run indices); runs stay serial processes.
+  find_package(MPI REQUIRED COMPONENTS CXX)
+  target_link_libraries(tamp_runtime PUBLIC MPI::MPI_CXX)
+  target_compile_definitions(tamp_runtime PUBLIC TAMP_MPI=1)
+endif()
 
 add_executable(tamp apps/tamp.cpp)
 target_link_libraries(tamp PRIVATE tamp_runtime CLI11::CLI11)
@@ -74,6 +80,9 @@ if(TAMP_TESTS)
   target_compile_definitions(tamp_tests PRIVATE TAMP_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                              TAMP_BINARY="$<TARGET_FILE:tamp>")
   add_dependencies(tamp_tests tamp)
+  if(TAMP_MPI)
+    target_compile_definitions(tamp_tests PRIVATE TAMP_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+  endif()
   include(GoogleTest)
   # Tests run side by side under ctest -j: one OpenMP thread each unless a test asks for more,
   # and passive waiting so oversubscribed threads do not spin.

@@ -1,0 +1,463 @@
+// `tamp sweep`: run names, shard partition, bad input, and end to end on a 2 x 2 grid of
+// 150-sphere scenes (about a second a run): a sweep killed part-way and rerun, --jobs 2 and an
+// MPI sweep with 2 ranks all give the files, manifest, summary and bitwise results of an
+// uninterrupted --jobs 1 sweep.
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "runtime/run.hpp"
+#include "runtime/sweep.hpp"
+
+namespace fs = std::filesystem;
+using namespace tamp;
+
+namespace {
+struct Result {
+  int status;
+  std::string out, err;
+};
+fs::path scratch() {
+  static fs::path d = [] {
+    fs::path p = fs::temp_directory_path() / ("tamp_sweep_" + std::to_string(::getpid()));
+    fs::create_directories(p);
+    return p;
+  }();
+  return d;
+}
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+Result run(const std::string& args, const std::string& launcher = "") {
+  const fs::path out = scratch() / "stdout", err = scratch() / "stderr";
+  const std::string cmd =
+      launcher + std::string(TAMP_BINARY) + " " + args + " >" + out.string() + " 2>" + err.string();
+  const int rc = std::system(cmd.c_str());
+  return {WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, slurp(out), slurp(err)};
+}
+fs::path write(const std::string& name, const std::string& text) {
+  const fs::path p = scratch() / name;
+  std::ofstream(p) << text;
+  return p;
+}
+long lines(const std::string& s) { return std::count(s.begin(), s.end(), '\n'); }
+
+// The paper's grid (DESIGN.md "Sweep grid (contract)") on the default config: 110 runs.
+fs::path paper_grid() {
+  return write("paper.toml", "base = \"" + std::string(TAMP_SOURCE_DIR) +
+                                 "/configs/default.toml\"\n[set]\n\"sample.particles\" = 4000\n"
+                                 "[grid]\n\"sample.psr\" = [2.0, 3.0, 4.45, 6.0, 7.5]\n"
+                                 "\"sample.fines_content\" = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, "
+                                 "0.7, 0.8, 0.9, 1.0]\n\"sample.seed\" = [1, 2]\n");
+}
+
+// configs/ci/tiny.toml cut to 150 spheres with loose equilibrium criteria: about 1 s a run.
+// Its G0 values mean nothing physically (some are negative); the tests need them reproducible.
+const std::string kSmallSet =
+    "[set]\n\"sample.particles\" = 150\n\"prepare.relax_steps\" = 200\n"
+    "\"prepare.unbalanced_ratio\" = 1.0e-2\n\"prepare.stress_tolerance\" = 1.0e-2\n";
+fs::path small_grid() {
+  return write("small.toml", "base = \"" + std::string(TAMP_SOURCE_DIR) +
+                                 "/configs/ci/tiny.toml\"\n" + kSmallSet +
+                                 "[grid]\n\"sample.fines_content\" = [0.2, 0.3]\n"
+                                 "\"sample.seed\" = [1, 2]\n");
+}
+const std::set<std::string> kSmallNames = {"fines_content=0.2_seed=1", "fines_content=0.2_seed=2",
+                                           "fines_content=0.3_seed=1", "fines_content=0.3_seed=2"};
+
+std::set<std::string> files_with(const fs::path& dir, const std::string& ending) {
+  std::set<std::string> names;
+  if (!fs::exists(dir)) return names;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string n = e.path().filename().string();
+    if (n.size() >= ending.size() &&
+        n.compare(n.size() - ending.size(), ending.size(), ending) == 0)
+      names.insert(n.substr(0, n.size() - ending.size()));
+  }
+  return names;
+}
+
+// summary.csv as rows of column -> cell (RFC 4180 quoting).
+std::vector<std::map<std::string, std::string>> read_csv(const fs::path& p) {
+  std::vector<std::vector<std::string>> records(1, std::vector<std::string>(1));
+  const std::string text = slurp(p);
+  bool quoted = false;
+  for (std::size_t k = 0; k < text.size(); ++k) {
+    const char c = text[k];
+    if (quoted && c == '"' && k + 1 < text.size() && text[k + 1] == '"')
+      records.back().back() += c, ++k;
+    else if (c == '"')
+      quoted = !quoted;
+    else if (!quoted && c == ',')
+      records.back().emplace_back();
+    else if (!quoted && c == '\n')
+      records.emplace_back(1);
+    else
+      records.back().back() += c;
+  }
+  if (records.back() == std::vector<std::string>(1)) records.pop_back();
+  std::vector<std::map<std::string, std::string>> rows;
+  for (std::size_t r = 1; r < records.size(); ++r) {
+    EXPECT_EQ(records[r].size(), records[0].size()) << p << " row " << r;
+    std::map<std::string, std::string> row;
+    for (std::size_t c = 0; c < records[0].size() && c < records[r].size(); ++c)
+      row[records[0][c]] = records[r][c];
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+// Every run present exactly once, manifest all done, summary rows equal (but for the
+// timings), and bitwise equal G0, void ratio and CN_m.
+void expect_same_sweep(const fs::path& ref, const fs::path& dir) {
+  EXPECT_EQ(files_with(dir, ".h5"), kSmallNames);
+  EXPECT_TRUE(files_with(dir, ".failed.json").empty());
+  EXPECT_TRUE(files_with(dir, ".tmp").empty());
+  const auto m = nlohmann::json::parse(slurp(dir / "manifest.json"));
+  EXPECT_EQ(m["runs_total"], 4);
+  EXPECT_EQ(m["runs_done"], 4);
+  ASSERT_EQ(m["runs"].size(), 4u);
+  for (const auto& r : m["runs"]) {
+    EXPECT_EQ(r["status"], "done") << r["name"];
+    EXPECT_EQ(r["file"].get<std::string>(), r["name"].get<std::string>() + ".h5");
+    EXPECT_TRUE(r["wall_s"].is_number());
+    EXPECT_FALSE(r["git_commit"].get<std::string>().empty());
+  }
+  const auto a = read_csv(ref / "summary.csv"), b = read_csv(dir / "summary.csv");
+  ASSERT_EQ(a.size(), 4u);
+  ASSERT_EQ(b.size(), 4u);
+  for (std::size_t r = 0; r < a.size(); ++r) {
+    ASSERT_EQ(a[r].size(), b[r].size());
+    EXPECT_TRUE(a[r].count("sample.fines_content") && a[r].count("sample.seed") &&
+                a[r].count("G0"));
+    for (const auto& [col, cell] : a[r]) {
+      if (col.rfind("wall_s", 0) == 0) continue;
+      EXPECT_EQ(b[r].at(col), cell) << "row " << r << " column " << col;
+    }
+  }
+  for (const std::string& name : kSmallNames) {
+    const auto ra = result_summary((ref / (name + ".h5")).string());
+    const auto rb = result_summary((dir / (name + ".h5")).string());
+    for (const char* k : {"G0", "void_ratio", "CN_m"})
+      EXPECT_EQ(ra[k].get<double>(), rb[k].get<double>()) << name << " " << k;
+  }
+}
+
+// The uninterrupted --jobs 1 sweep every other mode is compared with.
+fs::path reference_sweep() {
+  const fs::path dir = scratch() / "reference";
+  const Result r = run("sweep " + small_grid().string() + " -o " + dir.string() + " --jobs 1");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(read_csv(dir / "summary.csv").size(), 4u);
+  return dir;
+}
+
+bool process_mentions(const std::string& text) {
+  for (const auto& e : fs::directory_iterator("/proc")) {
+    const std::string pid = e.path().filename().string();
+    if (pid.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::string cmd = slurp(e.path() / "cmdline");
+    std::replace(cmd.begin(), cmd.end(), '\0', ' ');
+    if (cmd.find(text) != std::string::npos) return true;
+  }
+  return false;
+}
+}  // namespace
+
+TEST(SweepNames, FromVariedKeysSanitisedAndUnique) {
+  EXPECT_EQ(
+      run_name({{"sample.psr", "7.5"}, {"sample.fines_content", "0.3"}, {"sample.seed", "1"}}),
+      "psr=7.5_fines_content=0.3_seed=1");
+  EXPECT_EQ(run_name({}), "run");
+  EXPECT_EQ(run_name({{"prepare.confining_stress", "200000.0"}}), "confining_stress=200000.0");
+  // Two varied keys with one short name keep their sections.
+  EXPECT_EQ(
+      run_name({{"prepare.max_steps", "10"}, {"probe.max_steps", "20"}, {"sample.seed", "1"}}),
+      "prepare.max_steps=10_probe.max_steps=20_seed=1");
+  EXPECT_EQ(run_name({{"sample.size_range", "[0.5, 1.5]"}}), "size_range=0.5,1.5");
+  EXPECT_EQ(run_name({{"prepare.unbalanced_ratio", "1e-05"}}), "unbalanced_ratio=1e-05");
+  // Strings lose their quotes; '/', '_', ' ' and '%' are escaped, so distinct values stay
+  // distinct and the name stays one path component.
+  EXPECT_EQ(run_name({{"sample.boundary", "\"walls\""}}), "boundary=walls");
+  std::set<std::string> names;
+  for (const char* v : {"\"a b\"", "\"a_b\"", "\"a%20b\"", "\"a/b\"", "\"a=b\"", "\"ab\""}) {
+    const std::string n = run_name({{"sample.packing", v}});
+    EXPECT_EQ(n.find('/'), std::string::npos) << n;
+    EXPECT_EQ(n.find('_'), std::string::npos) << n;
+    names.insert(n);
+  }
+  EXPECT_EQ(names.size(), 6u);
+}
+
+TEST(SweepNames, PaperGridNamesUniqueAndStable) {
+  const SweepPlan p = plan_sweep(paper_grid().string(), "");
+  ASSERT_EQ(p.runs.size(), 110u);
+  EXPECT_EQ(p.dir, (scratch() / "paper").string());  // beside the grid, named like it
+  EXPECT_EQ(p.varied_keys,
+            (std::vector<std::string>{"sample.psr", "sample.fines_content", "sample.seed"}));
+  EXPECT_EQ(p.runs[0].name, "psr=2.0_fines_content=0.0_seed=1");
+  EXPECT_EQ(p.runs[109].name, "psr=7.5_fines_content=1.0_seed=2");
+  std::set<std::string> names;
+  for (const SweepRun& r : p.runs) names.insert(r.name);
+  EXPECT_EQ(names.size(), 110u);
+  const SweepPlan again = plan_sweep(paper_grid().string(), "elsewhere");
+  for (std::size_t i = 0; i < p.runs.size(); ++i) {
+    EXPECT_EQ(again.runs[i].name, p.runs[i].name);
+    EXPECT_EQ(again.runs[i].config_text, p.runs[i].config_text);
+  }
+  // The run's config is the base with [set] and its grid point applied.
+  const Config c = parse_config(p.runs[23].config_text, "run 23");
+  EXPECT_EQ(c.sample.particles, 4000);
+  EXPECT_EQ(c.sample.psr, 3.0);
+  EXPECT_EQ(c.sample.seed, 2);
+}
+
+TEST(SweepNames, RunCommandCarriesThreadsAndOverrides) {
+  const SweepPlan p = plan_sweep(paper_grid().string(), "out");
+  EXPECT_EQ(fs::path(p.base_path),
+            (fs::path(TAMP_SOURCE_DIR) / "configs" / "default.toml").lexically_normal());
+  SweepOptions o;
+  o.executable = "/opt/tamp";
+  o.threads_per_run = 3;
+  const std::vector<std::string> expect = {"/opt/tamp",
+                                           "run",
+                                           p.base_path,
+                                           "-o",
+                                           "out/psr=3.0_fines_content=0.0_seed=2.h5",
+                                           "--threads",
+                                           "3",
+                                           "--set",
+                                           "output.progress=false",
+                                           "--set",
+                                           "sample.particles=4000",
+                                           "--set",
+                                           "sample.psr=3.0",
+                                           "--set",
+                                           "sample.fines_content=0.0",
+                                           "--set",
+                                           "sample.seed=2"};
+  EXPECT_EQ(run_command(p, o, 23), expect);
+}
+
+TEST(SweepShard, EveryRunInExactlyOneShard) {
+  const SweepPlan p = plan_sweep(paper_grid().string(), "");
+  for (int n = 1; n <= 7; ++n) {
+    std::vector<int> owners(p.runs.size(), 0);
+    std::vector<std::size_t> sizes(n + 1, 0);
+    for (int i = 1; i <= n; ++i)
+      for (const SweepRun& r : p.runs)
+        if (in_shard(r.index, parse_shard(std::to_string(i) + "/" + std::to_string(n))))
+          ++owners[r.index], ++sizes[i];
+    for (std::size_t r = 0; r < owners.size(); ++r)
+      EXPECT_EQ(owners[r], 1) << "run " << r << ", N = " << n;
+    const auto [lo, hi] = std::minmax_element(sizes.begin() + 1, sizes.end());
+    EXPECT_LE(*hi - *lo, 1u) << "N = " << n;  // round robin: balanced
+  }
+  const Shard s = parse_shard("2/3");
+  EXPECT_EQ(s.index, 2);
+  EXPECT_EQ(s.count, 3);
+  for (const char* bad : {"0/0", "3/2", "x", "0/2", "1/0", "1/", "/2", "1/2/3", "-1/2", "1/2x", ""})
+    EXPECT_THROW(parse_shard(bad), std::runtime_error) << bad;
+}
+
+TEST(SweepShard, DryRunListsEachShardsRuns) {
+  const std::string grid = paper_grid().string();
+  std::vector<std::string> all;
+  for (int i = 1; i <= 3; ++i) {
+    const Result r = run("sweep " + grid + " --dry-run --shard " + std::to_string(i) + "/3");
+    ASSERT_EQ(r.status, 0) << r.err;
+    std::istringstream in(r.out);
+    std::string line;
+    while (std::getline(in, line)) {
+      EXPECT_NE(line.find(" pending"), std::string::npos) << line;
+      all.push_back(line);
+    }
+  }
+  EXPECT_EQ(all.size(), 110u);
+  EXPECT_EQ(std::set<std::string>(all.begin(), all.end()).size(), 110u);
+  EXPECT_FALSE(fs::exists(scratch() / "paper"));  // a dry run writes nothing
+}
+
+TEST(SweepBadInput, OneLineErrorNonZeroExitNothingWritten) {
+  const fs::path out = scratch() / "bad_out";
+  const std::string base = "base = \"" + std::string(TAMP_SOURCE_DIR) + "/configs/ci/tiny.toml\"\n";
+  struct Case {
+    std::string args, expect;
+  };
+  const fs::path unknown = write("unknown.toml", base + "[grid]\n\"sample.colour\" = [1, 2]\n");
+  const fs::path twice = write("twice.toml", base + "[grid]\n\"sample.psr\" = [2.0, 2.00]\n");
+  const fs::path no_base =
+      write("no_base.toml", "base = \"missing.toml\"\n[grid]\n\"sample.seed\" = [1]\n");
+  const std::string good = small_grid().string() + " -o " + out.string();
+  for (const Case& c :
+       {Case{unknown.string(), "unknown.toml: grid.sample.colour: unknown key"},
+        Case{twice.string(), "twice.toml: grid.sample.psr: value 2.0 given twice"},
+        Case{no_base.string(), "missing.toml"}, Case{good + " --shard 0/0", "--shard 0/0"},
+        Case{good + " --shard 3/2", "--shard 3/2"}, Case{good + " --shard x", "--shard x"},
+        Case{good + " --jobs 0", "--jobs 0"},
+        Case{good + " --threads-per-run 0", "--threads-per-run 0"}}) {
+    const bool has_out = c.args.find(" -o ") != std::string::npos;
+    const Result r = run("sweep " + c.args + (has_out ? "" : " -o " + out.string()));
+    EXPECT_NE(r.status, 0) << c.args;
+    EXPECT_NE(r.err.find(c.expect), std::string::npos) << r.err;
+    EXPECT_EQ(lines(r.err), 1) << r.err;
+    EXPECT_FALSE(fs::exists(out)) << c.args;
+  }
+#ifndef TAMP_MPI
+  const Result r = run("sweep " + good + " --mpi");
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.err.find("TAMP_MPI"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+#endif
+}
+
+TEST(SweepRun, KilledPartWayThenRerunEqualsUninterrupted) {
+  const fs::path ref = reference_sweep();
+  const fs::path dir = scratch() / "killed";
+  const std::string grid = small_grid().string();
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const int log = ::open((scratch() / "killed.log").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(log, 1);
+    ::dup2(log, 2);
+    ::execl(TAMP_BINARY, TAMP_BINARY, "sweep", grid.c_str(), "-o", dir.c_str(), "--jobs", "1",
+            static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  // Kill it once a run is finished and the next one is in flight (its log exists).
+  const auto in_flight = [&] {
+    const std::size_t done = files_with(dir, ".h5").size();
+    return done >= 1 && files_with(dir, ".log").size() > done;
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  while (!in_flight() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(120))
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  ASSERT_EQ(::kill(pid, SIGKILL), 0);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the sweep ended before it was killed";
+  const std::set<std::string> before = files_with(dir, ".h5");
+  ASSERT_GE(before.size(), 1u);
+  ASSERT_LT(before.size(), 4u);
+  std::map<std::string, fs::file_time_type> stamps;
+  for (const std::string& n : before) stamps[n] = fs::last_write_time(dir / (n + ".h5"));
+  // The run in flight died with the sweep (no orphan goes on writing into the directory).
+  const auto t1 = std::chrono::steady_clock::now();
+  while (process_mentions(dir.string()) &&
+         std::chrono::steady_clock::now() - t1 < std::chrono::milliseconds(500))
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  EXPECT_FALSE(process_mentions(dir.string()));
+  EXPECT_FALSE(fs::exists(dir / "summary.csv"));
+  const auto m = nlohmann::json::parse(slurp(dir / "manifest.json"));
+  EXPECT_LE(m["runs_done"].get<std::size_t>(), before.size());
+
+  const Result r = run("sweep " + grid + " -o " + dir.string() + " --jobs 1");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find(std::to_string(4 - before.size()) + " runs to do"), std::string::npos)
+      << r.err;
+  for (const auto& [n, t] : stamps)
+    EXPECT_EQ(fs::last_write_time(dir / (n + ".h5")), t) << n << " was rerun";
+  expect_same_sweep(ref, dir);
+
+  // A finished sweep reruns nothing.
+  const Result again = run("sweep " + grid + " -o " + dir.string());
+  ASSERT_EQ(again.status, 0) << again.err;
+  EXPECT_NE(again.err.find("0 runs to do"), std::string::npos) << again.err;
+  expect_same_sweep(ref, dir);
+}
+
+TEST(SweepRun, TwoJobsEqualOneJob) {
+  const fs::path ref = reference_sweep();
+  const fs::path dir = scratch() / "jobs2";
+  const Result r = run("sweep " + small_grid().string() + " -o " + dir.string() + " --jobs 2");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '['), 4) << r.err;  // one line per run
+  expect_same_sweep(ref, dir);
+}
+
+// Two shards at once into one directory, as two Slurm array tasks would: the last to finish
+// leaves the complete manifest and summary behind.
+TEST(SweepRun, TwoShardsAtOnceEqualOneJob) {
+  const fs::path ref = reference_sweep();
+  const fs::path dir = scratch() / "shards";
+  const std::string sweep = std::string(TAMP_BINARY) + " sweep " + small_grid().string() + " -o " +
+                            dir.string() + " --shard ";
+  const std::string cmd =
+      "(" + sweep + "1/2 & " + sweep + "2/2 & wait) 2>" + (scratch() / "shards.log").string();
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << slurp(scratch() / "shards.log");
+  expect_same_sweep(ref, dir);
+}
+
+TEST(SweepRun, MpiTwoRanksEqualOneJob) {
+#ifndef TAMP_MPIEXEC
+  GTEST_SKIP() << "built without TAMP_MPI";
+#else
+  const fs::path ref = reference_sweep();
+  const fs::path dir = scratch() / "mpi";
+  const Result r = run("sweep " + small_grid().string() + " -o " + dir.string(),
+                       std::string(TAMP_MPIEXEC) + " --allow-run-as-root --oversubscribe -np 2 ");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("over 2 MPI ranks"), std::string::npos) << r.err;
+  expect_same_sweep(ref, dir);
+#endif
+}
+
+TEST(SweepRun, FailedRunRecordedAndRetriedOthersKept) {
+  const std::string base = "base = \"" + std::string(TAMP_SOURCE_DIR) + "/configs/ci/tiny.toml\"\n";
+  // 10 steps cannot compress the sample: that run fails with the time-out error.
+  const std::string grid_text =
+      base + kSmallSet + "[grid]\n\"prepare.max_steps\" = [10, 2000000]\n";
+  const fs::path grid = write("fail.toml", grid_text);
+  const fs::path dir = scratch() / "fail";
+  Result r = run("sweep " + grid.string() + " -o " + dir.string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("tamp: sweep: 1 runs failed"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("max_steps=10: FAILED (exit 1)"), std::string::npos) << r.err;
+  EXPECT_EQ(files_with(dir, ".h5"), std::set<std::string>{"max_steps=2000000"});
+  EXPECT_EQ(files_with(dir, ".failed.json"), std::set<std::string>{"max_steps=10"});
+  EXPECT_FALSE(fs::exists(dir / "summary.csv"));
+  auto m = nlohmann::json::parse(slurp(dir / "manifest.json"));
+  EXPECT_EQ(m["runs_failed"], 1);
+  EXPECT_EQ(m["runs"][0]["status"], "failed");
+  EXPECT_NE(m["runs"][0]["error"].get<std::string>().find("max_steps"), std::string::npos)
+      << m["runs"][0]["error"];
+  EXPECT_EQ(m["runs"][1]["status"], "done");
+  const auto kept = fs::last_write_time(dir / "max_steps=2000000.h5");
+
+  // A rerun retries the failed run only.
+  r = run("sweep " + grid.string() + " -o " + dir.string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("1 runs to do"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("max_steps=10: FAILED"), std::string::npos) << r.err;
+  EXPECT_EQ(fs::last_write_time(dir / "max_steps=2000000.h5"), kept);
+
+  // A result made with another config is never silently reused: one line naming the key.
+  const fs::path other = write("other.toml", base + kSmallSet + "\"sample.seed\" = 7\n" +
+                                                 "[grid]\n\"prepare.max_steps\" = [10, 2000000]\n");
+  r = run("sweep " + other.string() + " -o " + dir.string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(
+      r.err.find("max_steps=2000000.h5: made with another config: sample.seed is 3 in the file, 7"),
+      std::string::npos)
+      << r.err;
+  EXPECT_EQ(lines(r.err), 1) << r.err;
+  EXPECT_EQ(fs::last_write_time(dir / "max_steps=2000000.h5"), kept);
+}
