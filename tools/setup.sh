@@ -7,7 +7,7 @@ export DEBIAN_FRONTEND=noninteractive
 SUDO=""; [ "$(id -u)" = 0 ] || SUDO=sudo
 $SUDO apt-get update -qq
 $SUDO apt-get install -y -qq --no-install-recommends $(cat tools/debian-packages.txt) >/dev/null
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release ${TAMP_CMAKE_ARGS:-}
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DTAMP_MPI=ON ${TAMP_CMAKE_ARGS:-}
 cmake --build build -j"$(nproc)"
 if [ "${1:-}" != "--no-run" ]; then
   build/tamp run configs/default.toml -o default.h5
