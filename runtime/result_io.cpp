@@ -543,6 +543,18 @@ void write_result(const std::string& path, const ResultData& r) {
   }
 }
 
+void write_file_atomically(const std::string& path, const std::string& bytes) {
+  const std::string tmp = path + ".tmp";
+  try {
+    write_text_file(tmp, bytes);
+    rename_into_place(tmp, path);
+    sync_directory(fs::path(path).parent_path());
+  } catch (const std::runtime_error& e) {
+    std::remove(tmp.c_str());
+    throw std::runtime_error(path + ": " + e.what());
+  }
+}
+
 ResultData read_result(const std::string& path, bool with_arrays) {
   QuietHdf5 quiet;
   try {

@@ -33,6 +33,10 @@ struct ResultData {
 // ("PATH: problem") on inconsistent lengths, bad names or I/O failure, leaving no temp file.
 void write_result(const std::string& path, const ResultData& r);
 
+// Writes BYTES to PATH through PATH.tmp (written, fsync'd, renamed, directory synced): PATH is
+// at every moment either its previous content or the new one. Throws "PATH: problem".
+void write_file_atomically(const std::string& path, const std::string& bytes);
+
 // Reads a result file; with_arrays = false reads only the root and /results attributes.
 // Throws std::runtime_error with one line "PATH: problem" (not HDF5, truncated or corrupted,
 // missing group or dataset, inconsistent lengths); never prints HDF5's error stack.
