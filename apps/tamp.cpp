@@ -1,17 +1,36 @@
 // The `tamp` command line: thin wrappers over the runtime. Every error is one line on stderr
 // and a non-zero exit.
 #include <CLI/CLI.hpp>
+#include <csignal>
 #include <cstdio>
-#include <filesystem>
+#include <cstring>
 #include <iostream>
 #include <nlohmann/json.hpp>
 
 #include "runtime/bench_scene.hpp"
 #include "runtime/config.hpp"
 #include "runtime/run.hpp"
-#include "runtime/sweep.hpp"
 
 namespace {
+
+// Exit status of a run stopped by SIGTERM/SIGINT after writing its checkpoint (EX_TEMPFAIL:
+// try again later, with --resume).
+constexpr int kExitInterrupted = 75;
+
+// The one piece of global state: a signal handler can reach nothing else. `tamp run` polls it
+// at step boundaries.
+volatile std::sig_atomic_t stop_signal = 0;
+extern "C" void request_stop(int sig) { stop_signal = sig; }
+
+// SA_RESETHAND: a second signal kills at once (the last checkpoint stays valid).
+void catch_stop_signals() {
+  struct sigaction sa {};
+  sa.sa_handler = request_stop;
+  sa.sa_flags = SA_RESETHAND;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGTERM, &sa, nullptr);
+  sigaction(SIGINT, &sa, nullptr);
+}
 
 int bench_scene_main(const std::string& path, const tamp::BenchOptions& o, bool json) {
   tamp::Packing p = tamp::read_packing(path);
@@ -37,33 +56,6 @@ int bench_scene_main(const std::string& path, const tamp::BenchOptions& o, bool 
   return 0;
 }
 
-// Checks the options and the whole grid before anything runs; with --dry-run lists the
-// shard's runs and their status instead.
-int sweep_main(const std::string& grid, const std::string& dir, const std::string& shard,
-               tamp::SweepOptions o, bool mpi, bool dry_run) {
-  if (o.jobs < 1) throw std::runtime_error("--jobs " + std::to_string(o.jobs) + ": must be >= 1");
-  if (o.threads_per_run < 1)
-    throw std::runtime_error("--threads-per-run " + std::to_string(o.threads_per_run) +
-                             ": must be >= 1");
-  o.shard = tamp::parse_shard(shard);
-  const tamp::SweepPlan plan = tamp::plan_sweep(grid, dir);
-  if (dry_run) {
-    tamp::SweepRecord record(plan);
-    record.scan();
-    for (const tamp::SweepRun& r : plan.runs)
-      if (tamp::in_shard(r.index, o.shard))
-        std::cout << r.index << " " << r.name << " " << record.status(r.index) << "\n";
-    return 0;
-  }
-  o.executable = std::filesystem::read_symlink("/proc/self/exe").string();
-  const int failed = mpi || tamp::launched_by_mpi() ? tamp::run_sweep_mpi(plan, o)
-                                                    : tamp::run_sweep(plan, o);
-  if (failed > 0)
-    throw std::runtime_error("sweep: " + std::to_string(failed) + " runs failed (see " +
-                             plan.dir + "/manifest.json and the runs' .log files)");
-  return 0;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -85,26 +77,14 @@ int main(int argc, char** argv) {
 
   std::string run_config, run_out;
   std::vector<std::string> run_set;
-  int run_threads = 0;
+  tamp::RunOptions run_opt;
   auto* run = app.add_subcommand("run", "generate, prepare and probe one sample; write OUT.h5");
   run->add_option("config", run_config, "TOML config file")->required();
   run->add_option("-o,--output", run_out, "result file (default: CONFIG's name with .h5)");
   run->add_option("--set", run_set, "override a config key: section.key=value (repeatable)");
-  run->add_option("--threads", run_threads, "OpenMP threads (default: all cores)");
-
-  std::string sweep_grid, sweep_dir, sweep_shard = "1/1";
-  tamp::SweepOptions sweep_opt;
-  bool sweep_mpi = false, sweep_dry = false;
-  auto* sweep = app.add_subcommand("sweep", "run a grid of configs into DIR (resumable)");
-  sweep->add_option("grid", sweep_grid, "sweep grid TOML: base, [set], [grid]")->required();
-  sweep->add_option("-o,--output", sweep_dir, "output directory (default: GRID's path without .toml)");
-  sweep->add_option("--jobs", sweep_opt.jobs, "runs at once on this machine")->capture_default_str();
-  sweep->add_option("--threads-per-run", sweep_opt.threads_per_run, "OpenMP threads of each run")
-      ->capture_default_str();
-  sweep->add_option("--shard", sweep_shard, "only shard I of N, 1 <= I <= N (run index % N == I - 1)")
-      ->capture_default_str();
-  sweep->add_flag("--mpi", sweep_mpi, "MPI mode (automatic under mpirun with more than one process)");
-  sweep->add_flag("--dry-run", sweep_dry, "list the shard's runs and their status; run nothing");
+  run->add_option("--threads", run_opt.threads, "OpenMP threads (default: all cores)");
+  run->add_flag("--resume", run_opt.resume,
+                "continue from OUT's checkpoint (OUT.ckpt) if there is one, else start afresh");
 
   std::string info_path;
   bool info_json = false;
@@ -119,7 +99,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (*run) {
-      if (run_threads < 0) throw std::runtime_error("--threads must be >= 1");
+      if (run_opt.threads < 0) throw std::runtime_error("--threads must be >= 1");
       tamp::Config cfg = tamp::load_config(run_config, run_set);
       if (run_out.empty()) {
         run_out = run_config;
@@ -129,11 +109,17 @@ int main(int argc, char** argv) {
           run_out.resize(dot);
         run_out += ".h5";
       }
-      nlohmann::json j = tamp::run_protocol(cfg, run_out, run_threads);
-      std::cout << j.dump() << std::endl;
+      run_opt.stop = &stop_signal;
+      catch_stop_signals();
+      try {
+        nlohmann::json j = tamp::run_protocol(cfg, run_out, run_opt);
+        std::cout << j.dump() << std::endl;
+      } catch (const tamp::RunInterrupted& e) {
+        std::cerr << "tamp: " << strsignal(stop_signal) << ": " << e.what() << std::endl;
+        return kExitInterrupted;
+      }
       return 0;
     }
-    if (*sweep) return sweep_main(sweep_grid, sweep_dir, sweep_shard, sweep_opt, sweep_mpi, sweep_dry);
     if (*info) {
       nlohmann::json j = tamp::result_summary(info_path);
       if (info_json) {

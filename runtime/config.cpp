@@ -82,6 +82,8 @@ const std::vector<Key>& schema() {
       {TAMP_KEY(probe, relax_steps), at_least(0)},
       {TAMP_KEY(output, history_interval), at_least(1)},
       {TAMP_KEY(output, progress)},
+      {TAMP_KEY(output, checkpoint_interval), at_least(0)},
+      {TAMP_KEY(output, checkpoint_steps), at_least(0)},
   };
   return keys;
 }
@@ -418,6 +420,18 @@ std::string config_to_toml(const Config& config) {
       section = key.section;
     }
     out += std::string(key.name) + " = " + field_literal(key, c) + "\n";
+  }
+  return out;
+}
+
+std::vector<std::string> differing_keys(const Config& a, const Config& b) {
+  Config ca = a, cb = b;  // the schema's field accessors take a mutable Config
+  std::vector<std::string> out;
+  for (const Key& key : schema()) {
+    const std::string va = field_literal(key, ca), vb = field_literal(key, cb);
+    if (va != vb)
+      out.push_back(std::string(key.section) + "." + std::string(key.name) + " (" + va + " vs " +
+                    vb + ")");
   }
   return out;
 }

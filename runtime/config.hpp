@@ -71,6 +71,8 @@ struct ProbeConfig {
 struct OutputConfig {
   long history_interval = 100;  // steps between history rows, >= 1
   bool progress = true;
+  double checkpoint_interval = 600.0;  // s of wall time between checkpoints, >= 0; 0 = off
+  long checkpoint_steps = 0;           // steps between checkpoints (for tests), >= 0; 0 = off
   bool operator==(const OutputConfig&) const = default;
 };
 
@@ -95,6 +97,9 @@ Config parse_config(const std::string& text, const std::string& source_name,
                     const std::string& base_dir = ".");
 // Canonical TOML of every key, in schema order; parse_config of it gives back the same values.
 std::string config_to_toml(const Config& config);
+// The keys ("section.key", schema order) whose values differ between a and b, each with both
+// values: "sample.psr (2.0 vs 3.0)".
+std::vector<std::string> differing_keys(const Config& a, const Config& b);
 
 // DESIGN.md "Sweep grid (contract)".
 struct SweepGrid {

@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "kernels/parallel.hpp"
+#include "runtime/checkpoint.hpp"
 #include "runtime/measure.hpp"
 
 namespace tamp {
@@ -138,207 +139,285 @@ double max_stress_error(const Scene& s, double target, const std::array<bool, 6>
 }
 }  // namespace
 
-StageTiming relax_overlaps(Scene& s, const PrepareSettings& p, History& h, Progress& pr) {
+void run_stage(Stage& stage, Scene& s, History& h, Progress& pr,
+               const std::function<void()>& at_boundary) {
   const auto t0 = std::chrono::steady_clock::now();
-  StageTiming t{"relax", 0, 0.0};
+  const double before = stage.timing.wall_s;  // from earlier sessions of a resumed run
+  const auto boundary = [&] {
+    stage.timing.wall_s = before + elapsed_since(t0);
+    if (at_boundary) at_boundary();
+  };
+  if (!stage.started) {
+    boundary();
+    stage.begin(s);
+    stage.started = true;
+  }
+  while (!stage.step(s, h, pr)) boundary();
+  stage.timing.wall_s = before + elapsed_since(t0);
+}
+
+namespace {
+StageTiming run_alone(Stage&& stage, Scene& s, History& h, Progress& pr) {
+  run_stage(stage, s, h, pr);
+  return stage.timing;
+}
+}  // namespace
+
+StageTiming relax_overlaps(Scene& s, const PrepareSettings& p, History& h, Progress& pr) {
+  return run_alone(RelaxStage(p), s, h, pr);
+}
+StageTiming compress_isotropic(Scene& s, const PrepareSettings& p, History& h, Progress& pr) {
+  return run_alone(CompressStage(p), s, h, pr);
+}
+StageTiming compress_fire(Scene& s, const PrepareSettings& p, History& h, Progress& pr) {
+  return run_alone(FireStage(p), s, h, pr);
+}
+ProbeResult triaxial_probe(Scene& s, const ProbeSettings& p, History& h, Progress& pr) {
+  ProbeStage stage(p);
+  run_stage(stage, s, h, pr);
+  return stage.result();
+}
+
+// ---- relaxation ----------------------------------------------------------------------------
+
+void RelaxStage::begin(Scene& s) {
   s.set_model(ContactModel::Frictionless);
-  s.local_damping = p.local_damping;
+  s.local_damping = p_.local_damping;
   for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
   s.rebuild();
   s.compute_forces();
-  for (long k = 0; k < p.relax_steps; ++k) {
-    if (k % p.check_interval == 0) update_time_step(s, p.time_step_safety, p.confining_stress);
-    s.step();
-    if ((k + 1) % p.relax_reset_interval == 0) s.zero_velocities();
-    if ((k + 1) % p.check_interval == 0) {
-      stability_guard(s);
-      pr.update("relax", s.step_count, unbalanced_ratio(s), 0.0,
-                static_cast<double>(k + 1) / p.relax_steps);
-    }
-    if ((k + 1) % p.history_interval == 0) h.record(s, 0, 0.0);
-    ++t.steps;
-  }
-  t.wall_s = elapsed_since(t0);
-  return t;
 }
 
-StageTiming compress_isotropic(Scene& s, const PrepareSettings& p, History& h, Progress& pr) {
-  const auto t0 = std::chrono::steady_clock::now();
-  StageTiming t{"compress", 0, 0.0};
+bool RelaxStage::step(Scene& s, History& h, Progress& pr) {
+  const long k = timing.steps;
+  if (k >= p_.relax_steps) return true;
+  if (k % p_.check_interval == 0) update_time_step(s, p_.time_step_safety, p_.confining_stress);
+  s.step();
+  if ((k + 1) % p_.relax_reset_interval == 0) s.zero_velocities();
+  if ((k + 1) % p_.check_interval == 0) {
+    stability_guard(s);
+    pr.update("relax", s.step_count, unbalanced_ratio(s), 0.0,
+              static_cast<double>(k + 1) / p_.relax_steps);
+  }
+  if ((k + 1) % p_.history_interval == 0) h.record(s, 0, 0.0);
+  ++timing.steps;
+  return timing.steps >= p_.relax_steps;
+}
+
+// ---- servo compression ---------------------------------------------------------------------
+
+namespace {
+// Progress towards the unbalanced-ratio criterion on a log scale.
+double convergence_fraction(double ub, double target) {
+  const double frac = ub > 0 ? std::clamp(std::log(ub) / std::log(target), 0.0, 1.0) : 1.0;
+  return frac * frac;
+}
+}  // namespace
+
+CompressStage::CompressStage(const PrepareSettings& p) : Stage("compress"), p_(p) {
+  servo_.target = p.confining_stress;
+  servo_.gain = p.servo_gain;
+}
+
+void CompressStage::begin(Scene& s) {
   s.set_model(ContactModel::Frictionless);
-  s.local_damping = p.local_damping;
+  s.local_damping = p_.local_damping;
   if (s.list.n_particles != s.ps.n) s.rebuild();
   s.compute_forces();
-  update_time_step(s, p.time_step_safety, p.confining_stress);
-  Servo servo;
-  servo.target = p.confining_stress;
-  servo.gain = p.servo_gain;
+  update_time_step(s, p_.time_step_safety, p_.confining_stress);
   // Automatic speed cap: a wall moves at most 1e-3 of the smallest radius per step.
-  const double rmin = min_radius(s);
-  servo.v_max = p.max_wall_speed > 0 ? p.max_wall_speed : 1e-3 * rmin / s.dt;
-  for (long k = 0; k < p.max_steps; ++k) {
-    if (k % p.check_interval == 0) {
-      update_time_step(s, p.time_step_safety, p.confining_stress);
-      if (p.max_wall_speed <= 0) servo.v_max = 1e-3 * rmin / s.dt;
-    }
-    servo.apply(s);
-    s.step();
-    ++t.steps;
-    if ((k + 1) % p.history_interval == 0) h.record(s, 1, 0.0);
-    if ((k + 1) % p.check_interval == 0) {
-      stability_guard(s);
-      const double ub = unbalanced_ratio(s);
-      const double se = max_stress_error(s, p.confining_stress, servo.active);
-      // Progress towards the unbalanced-ratio criterion on a log scale.
-      const double frac = ub > 0 ? std::clamp(std::log(ub) / std::log(p.unbalanced_ratio), 0.0, 1.0) : 1.0;
-      pr.update("compress", s.step_count, ub, se, frac * frac);
-      if (ub < p.unbalanced_ratio && se < p.stress_tolerance) {
-        for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
-        t.wall_s = elapsed_since(t0);
-        return t;
-      }
+  rmin_ = min_radius(s);
+  servo_.v_max = p_.max_wall_speed > 0 ? p_.max_wall_speed : 1e-3 * rmin_ / s.dt;
+}
+
+bool CompressStage::step(Scene& s, History& h, Progress& pr) {
+  const long k = timing.steps;
+  if (k % p_.check_interval == 0) {
+    update_time_step(s, p_.time_step_safety, p_.confining_stress);
+    if (p_.max_wall_speed <= 0) servo_.v_max = 1e-3 * rmin_ / s.dt;
+  }
+  servo_.apply(s);
+  s.step();
+  ++timing.steps;
+  if ((k + 1) % p_.history_interval == 0) h.record(s, 1, 0.0);
+  if ((k + 1) % p_.check_interval == 0) {
+    stability_guard(s);
+    const double ub = unbalanced_ratio(s);
+    const double se = max_stress_error(s, p_.confining_stress, servo_.active);
+    pr.update("compress", s.step_count, ub, se, convergence_fraction(ub, p_.unbalanced_ratio));
+    if (ub < p_.unbalanced_ratio && se < p_.stress_tolerance) {
+      for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
+      return true;
     }
   }
+  if (timing.steps < p_.max_steps) return false;
   std::ostringstream msg;
-  msg << "preparation did not reach equilibrium within prepare.max_steps = " << p.max_steps
-      << " steps (unbalanced ratio " << unbalanced_ratio(s) << " vs " << p.unbalanced_ratio
-      << ", wall stress error " << max_stress_error(s, p.confining_stress, servo.active)
-      << " vs " << p.stress_tolerance << ")";
+  msg << "preparation did not reach equilibrium within prepare.max_steps = " << p_.max_steps
+      << " steps (unbalanced ratio " << unbalanced_ratio(s) << " vs " << p_.unbalanced_ratio
+      << ", wall stress error " << max_stress_error(s, p_.confining_stress, servo_.active)
+      << " vs " << p_.stress_tolerance << ")";
   throw std::runtime_error(msg.str());
 }
 
-StageTiming compress_fire(Scene& s, const PrepareSettings& p, History& h, Progress& pr) {
-  const auto t0 = std::chrono::steady_clock::now();
-  StageTiming t{"compress", 0, 0.0};
+void CompressStage::io(StateIO& a) {
+  a("compress.v_max", servo_.v_max);
+  a("compress.rmin", rmin_);
+}
+
+// ---- FIRE compression ----------------------------------------------------------------------
+
+namespace {
+// FIRE parameters (Bitzek et al. 2006, Table 1).
+constexpr long kFireNMin = 5;
+constexpr double kFireInc = 1.1, kFireDec = 0.5, kFireAlpha0 = 0.1, kFireAlphaDec = 0.99;
+}  // namespace
+
+void FireStage::begin(Scene& s) {
   s.set_model(ContactModel::Frictionless);
   s.rotation = false;
   if (s.list.n_particles != s.ps.n) s.rebuild();
   s.compute_forces();
-  // FIRE parameters (Bitzek et al. 2006, Table 1).
-  const long n_min = 5;
-  const double f_inc = 1.1, f_dec = 0.5, alpha0 = 0.1, f_alpha = 0.99;
-  double alpha = alpha0;
-  long n_pos = 0;
-  update_time_step(s, 1.0, p.confining_stress);
-  double dt_max = s.dt;  // one critical step: semi-implicit Euler is stable below 2/omega
-  double dt = p.time_step_safety * dt_max;
-  std::array<double, 6> wv{};  // outward wall speeds
+  alpha_ = kFireAlpha0;
+  n_pos_ = 0;
+  update_time_step(s, 1.0, p_.confining_stress);
+  dt_max_ = s.dt;  // one critical step: semi-implicit Euler is stable below 2/omega
+  dt_ = p_.time_step_safety * dt_max_;
+  wv_ = {};
+  // Summed once, in the store order of the stage's start: a resumed run loads it.
   double total_mass = 0.0;
   for (std::int64_t i = 0; i < s.ps.n; ++i) total_mass += 1.0 / s.ps.inv_mass[i];
-  const double wall_mass = total_mass / 6.0;
+  wall_mass_ = total_mass / 6.0;
+}
+
+bool FireStage::step(Scene& s, History& h, Progress& pr) {
+  const long k = timing.steps;
   ParticleStore& q = s.ps;
   const std::int64_t n = q.n;
-  for (long k = 0; k < p.max_steps; ++k) {
-    if (k > 0) {
-      if (s.needs_rebuild()) s.rebuild();
-      s.compute_forces();
-    }
-    if (k % p.check_interval == 0) {
-      update_time_step(s, 1.0, p.confining_stress);
-      dt_max = s.dt;
-      dt = std::min(dt, dt_max);
-    }
-    const auto fw = wall_forces_total(s);
-    std::array<double, 6> gw{};  // generalised wall forces, outward
-    for (int w = 0; w < 6; ++w) gw[w] = fw[w] - p.confining_stress * s.walls.area(w);
-    struct Acc {
-      double p = 0, v2 = 0, a2 = 0;
-      Acc& operator+=(const Acc& o) { p += o.p, v2 += o.v2, a2 += o.a2; return *this; }
-    };
-    Acc acc = block_sum<Acc>(n, [&](std::int64_t i) {
-      const double im = q.inv_mass[i];
-      return Acc{q.fx[i] * q.vx[i] + q.fy[i] * q.vy[i] + q.fz[i] * q.vz[i],
-                 q.vx[i] * q.vx[i] + q.vy[i] * q.vy[i] + q.vz[i] * q.vz[i],
-                 im * im * (q.fx[i] * q.fx[i] + q.fy[i] * q.fy[i] + q.fz[i] * q.fz[i])};
-    });
-    for (int w = 0; w < 6; ++w) {
-      acc.p += gw[w] * wv[w];
-      acc.v2 += wv[w] * wv[w];
-      acc.a2 += gw[w] * gw[w] / (wall_mass * wall_mass);
-    }
-    if (acc.p > 0.0) {
-      const double mix = acc.a2 > 0 ? alpha * std::sqrt(acc.v2 / acc.a2) : 0.0;
-      TAMP_HOST_PARALLEL_FOR
-      for (std::int64_t i = 0; i < n; ++i) {
-        const double im = q.inv_mass[i];
-        q.vx[i] = (1 - alpha) * q.vx[i] + mix * im * q.fx[i];
-        q.vy[i] = (1 - alpha) * q.vy[i] + mix * im * q.fy[i];
-        q.vz[i] = (1 - alpha) * q.vz[i] + mix * im * q.fz[i];
-      }
-      for (int w = 0; w < 6; ++w) wv[w] = (1 - alpha) * wv[w] + mix * gw[w] / wall_mass;
-      if (++n_pos > n_min) {
-        dt = std::min(dt * f_inc, dt_max);
-        alpha *= f_alpha;
-      }
-    } else {
-      n_pos = 0;
-      dt *= f_dec;
-      alpha = alpha0;
-      // FIRE 2.0: step back half a step, then stop.
-      TAMP_HOST_PARALLEL_FOR
-      for (std::int64_t i = 0; i < n; ++i) {
-        q.x[i] -= 0.5 * dt * q.vx[i], q.y[i] -= 0.5 * dt * q.vy[i], q.z[i] -= 0.5 * dt * q.vz[i];
-        q.vx[i] = q.vy[i] = q.vz[i] = 0.0;
-      }
-      for (int w = 0; w < 6; ++w) {
-        s.walls.position[w] -= (w % 2 == 0 ? -1.0 : 1.0) * 0.5 * dt * wv[w];
-        wv[w] = 0.0;
-      }
-    }
-    // Semi-implicit Euler.
+  double& alpha = alpha_;
+  double& dt = dt_;
+  if (k > 0) {
+    if (s.needs_rebuild()) s.rebuild();
+    s.compute_forces();
+  }
+  if (k % p_.check_interval == 0) {
+    update_time_step(s, 1.0, p_.confining_stress);
+    dt_max_ = s.dt;
+    dt = std::min(dt, dt_max_);
+  }
+  const auto fw = wall_forces_total(s);
+  std::array<double, 6> gw{};  // generalised wall forces, outward
+  for (int w = 0; w < 6; ++w) gw[w] = fw[w] - p_.confining_stress * s.walls.area(w);
+  struct Acc {
+    double p = 0, v2 = 0, a2 = 0;
+    Acc& operator+=(const Acc& o) { p += o.p, v2 += o.v2, a2 += o.a2; return *this; }
+  };
+  Acc acc = block_sum<Acc>(n, [&](std::int64_t i) {
+    const double im = q.inv_mass[i];
+    return Acc{q.fx[i] * q.vx[i] + q.fy[i] * q.vy[i] + q.fz[i] * q.vz[i],
+               q.vx[i] * q.vx[i] + q.vy[i] * q.vy[i] + q.vz[i] * q.vz[i],
+               im * im * (q.fx[i] * q.fx[i] + q.fy[i] * q.fy[i] + q.fz[i] * q.fz[i])};
+  });
+  const double wall_mass = wall_mass_;
+  std::array<double, 6>& wv = wv_;
+  for (int w = 0; w < 6; ++w) {
+    acc.p += gw[w] * wv[w];
+    acc.v2 += wv[w] * wv[w];
+    acc.a2 += gw[w] * gw[w] / (wall_mass * wall_mass);
+  }
+  if (acc.p > 0.0) {
+    const double mix = acc.a2 > 0 ? alpha * std::sqrt(acc.v2 / acc.a2) : 0.0;
     TAMP_HOST_PARALLEL_FOR
     for (std::int64_t i = 0; i < n; ++i) {
-      const double a = q.inv_mass[i] * dt;
-      q.vx[i] += a * q.fx[i], q.vy[i] += a * q.fy[i], q.vz[i] += a * q.fz[i];
-      q.x[i] += dt * q.vx[i], q.y[i] += dt * q.vy[i], q.z[i] += dt * q.vz[i];
+      const double im = q.inv_mass[i];
+      q.vx[i] = (1 - alpha) * q.vx[i] + mix * im * q.fx[i];
+      q.vy[i] = (1 - alpha) * q.vy[i] + mix * im * q.fy[i];
+      q.vz[i] = (1 - alpha) * q.vz[i] + mix * im * q.fz[i];
+    }
+    for (int w = 0; w < 6; ++w) wv[w] = (1 - alpha) * wv[w] + mix * gw[w] / wall_mass;
+    if (++n_pos_ > kFireNMin) {
+      dt = std::min(dt * kFireInc, dt_max_);
+      alpha *= kFireAlphaDec;
+    }
+  } else {
+    n_pos_ = 0;
+    dt *= kFireDec;
+    alpha = kFireAlpha0;
+    // FIRE 2.0: step back half a step, then stop.
+    TAMP_HOST_PARALLEL_FOR
+    for (std::int64_t i = 0; i < n; ++i) {
+      q.x[i] -= 0.5 * dt * q.vx[i], q.y[i] -= 0.5 * dt * q.vy[i], q.z[i] -= 0.5 * dt * q.vz[i];
+      q.vx[i] = q.vy[i] = q.vz[i] = 0.0;
     }
     for (int w = 0; w < 6; ++w) {
-      wv[w] += dt * gw[w] / wall_mass;
-      s.walls.position[w] += (w % 2 == 0 ? -1.0 : 1.0) * dt * wv[w];
-    }
-    s.dt = dt;
-    ++s.step_count;
-    s.time += dt;
-    ++t.steps;
-    if ((k + 1) % p.history_interval == 0) h.record(s, 1, 0.0);
-    if ((k + 1) % p.check_interval == 0) {
-      stability_guard(s);
-      const double ub = unbalanced_ratio(s);
-      const double se = max_stress_error(s, p.confining_stress, {true, true, true, true, true, true});
-      const double frac = ub > 0 ? std::clamp(std::log(ub) / std::log(p.unbalanced_ratio), 0.0, 1.0) : 1.0;
-      pr.update("fire", s.step_count, ub, se, frac * frac);
-      if (ub < p.unbalanced_ratio && se < p.stress_tolerance) {
-        s.zero_velocities();
-        for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
-        update_time_step(s, p.time_step_safety, p.confining_stress);
-        t.wall_s = elapsed_since(t0);
-        return t;
-      }
+      s.walls.position[w] -= (w % 2 == 0 ? -1.0 : 1.0) * 0.5 * dt * wv[w];
+      wv[w] = 0.0;
     }
   }
+  // Semi-implicit Euler.
+  TAMP_HOST_PARALLEL_FOR
+  for (std::int64_t i = 0; i < n; ++i) {
+    const double a = q.inv_mass[i] * dt;
+    q.vx[i] += a * q.fx[i], q.vy[i] += a * q.fy[i], q.vz[i] += a * q.fz[i];
+    q.x[i] += dt * q.vx[i], q.y[i] += dt * q.vy[i], q.z[i] += dt * q.vz[i];
+  }
+  for (int w = 0; w < 6; ++w) {
+    wv[w] += dt * gw[w] / wall_mass;
+    s.walls.position[w] += (w % 2 == 0 ? -1.0 : 1.0) * dt * wv[w];
+  }
+  s.dt = dt;
+  ++s.step_count;
+  s.time += dt;
+  ++timing.steps;
+  if ((k + 1) % p_.history_interval == 0) h.record(s, 1, 0.0);
+  if ((k + 1) % p_.check_interval == 0) {
+    stability_guard(s);
+    const double ub = unbalanced_ratio(s);
+    const double se = max_stress_error(s, p_.confining_stress, {true, true, true, true, true, true});
+    pr.update("fire", s.step_count, ub, se, convergence_fraction(ub, p_.unbalanced_ratio));
+    if (ub < p_.unbalanced_ratio && se < p_.stress_tolerance) {
+      s.zero_velocities();
+      for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
+      update_time_step(s, p_.time_step_safety, p_.confining_stress);
+      return true;
+    }
+  }
+  if (timing.steps < p_.max_steps) return false;
   std::ostringstream msg;
-  msg << "FIRE preparation did not reach equilibrium within prepare.max_steps = " << p.max_steps
-      << " steps (unbalanced ratio " << unbalanced_ratio(s) << " vs " << p.unbalanced_ratio << ")";
+  msg << "FIRE preparation did not reach equilibrium within prepare.max_steps = " << p_.max_steps
+      << " steps (unbalanced ratio " << unbalanced_ratio(s) << " vs " << p_.unbalanced_ratio << ")";
   throw std::runtime_error(msg.str());
 }
 
-ProbeResult triaxial_probe(Scene& s, const ProbeSettings& p, History& h, Progress& pr) {
-  const auto t0 = std::chrono::steady_clock::now();
-  ProbeResult res;
-  res.timing.name = "probe";
-  s.material.friction = p.friction;
-  s.set_model(p.sliding ? ContactModel::MindlinSliding : ContactModel::MindlinNoSlip);
-  s.local_damping = p.local_damping;
+void FireStage::io(StateIO& a) {
+  a("fire.alpha", alpha_);
+  a("fire.n_pos", n_pos_);
+  a("fire.dt_max", dt_max_);
+  a("fire.dt", dt_);
+  a("fire.wall_speed", wv_);
+  a("fire.wall_mass", wall_mass_);
+}
+
+// ---- triaxial probe ------------------------------------------------------------------------
+
+ProbeStage::ProbeStage(const ProbeSettings& p) : Stage("probe"), p_(p) {
+  servo_.active = {true, true, true, true, false, false};
+  servo_.target = p.confining_stress;
+  servo_.gain = p.servo_gain;
+}
+
+void ProbeStage::begin(Scene& s) {
+  s.material.friction = p_.friction;
+  s.set_model(p_.sliding ? ContactModel::MindlinSliding : ContactModel::MindlinNoSlip);
+  s.local_damping = p_.local_damping;
   s.compute_forces();
-  const std::array<double, 3> L0{s.walls.length(0), s.walls.length(1), s.walls.length(2)};
+  L0_ = {s.walls.length(0), s.walls.length(1), s.walls.length(2)};
   const auto sig0 = wall_stresses(s);
-  const double s1_0 = 0.5 * (sig0[4] + sig0[5]);
-  const Mat3 lw0 = love_weber_stress(s, true);
+  s1_0_ = 0.5 * (sig0[4] + sig0[5]);
+  lw0_zz_ = love_weber_stress(s, true)[2][2];
   // Automatic rate: the probe lasts `transit_times` elastic-wave transits of the sample,
   // with the wave speed from a Voigt estimate C11 = (1/V) sum kn l^2 / 5.
-  double rate = p.strain_rate;
+  double rate = p_.strain_rate;
   if (rate <= 0.0) {
-    const MinImage box(s.domain);
     double sum = 0.0, solid = 0.0;
     for (std::int64_t q = 0; q < s.list.size(); ++q) {
       if (s.state.fn[q] <= 0.0) continue;
@@ -353,56 +432,73 @@ ProbeResult triaxial_probe(Scene& s, const ProbeSettings& p, History& h, Progres
     const double V = s.volume();
     const double c11 = sum / V / 5.0, rho_bulk = s.density * solid / V;
     const double c = std::sqrt(std::max(c11, 1.0) / rho_bulk);
-    const double lmax = std::max({L0[0], L0[1], L0[2]});
-    rate = p.shear_strain / (p.transit_times * lmax / c);
+    const double lmax = std::max({L0_[0], L0_[1], L0_[2]});
+    rate = p_.shear_strain / (p_.transit_times * lmax / c);
   }
-  res.strain_rate = rate;
-  const double v_axial = 0.5 * rate * L0[2];
-  Servo servo;
-  servo.active = {true, true, true, true, false, false};
-  servo.target = p.confining_stress;
-  servo.gain = p.servo_gain;
-  servo.v_max = 10.0 * v_axial + 1e-12;
-  s.walls.velocity[4] = v_axial;
-  s.walls.velocity[5] = -v_axial;
-  double gamma = 0.0;
-  const double e_el0 = elastic_energy(s);
-  for (long k = 0; k < p.max_steps; ++k) {
-    servo.apply(s);
-    s.step();
-    ++res.timing.steps;
-    const double e1 = -(s.walls.length(2) - L0[2]) / L0[2];
-    const double e2 = -(s.walls.length(0) - L0[0]) / L0[0];
-    const double e3 = -(s.walls.length(1) - L0[1]) / L0[1];
-    gamma = e1 - 0.5 * (e2 + e3);
-    res.d_eps1 = e1, res.d_eps2 = e2, res.d_eps3 = e3;
-    const bool finished = gamma >= p.shear_strain;
-    if ((k + 1) % 50 == 0 || finished) {
-      const double ke = kinetic_energy(s), ub = unbalanced_ratio(s);
-      res.max_kinetic_ratio = std::max(res.max_kinetic_ratio, ke / std::max(e_el0, 1e-300));
-      res.max_unbalanced_ratio = std::max(res.max_unbalanced_ratio, ub);
-      pr.update("probe", s.step_count, ub, gamma, gamma / p.shear_strain);
-    }
-    if ((k + 1) % 500 == 0) stability_guard(s);
-    if ((k + 1) % p.history_interval == 0 || finished) h.record(s, 2, gamma);
-    if (finished) break;
+  res_.strain_rate = rate;
+  v_axial_ = 0.5 * rate * L0_[2];
+  servo_.v_max = 10.0 * v_axial_ + 1e-12;
+  s.walls.velocity[4] = v_axial_;
+  s.walls.velocity[5] = -v_axial_;
+  e_el0_ = elastic_energy(s);
+}
+
+bool ProbeStage::step(Scene& s, History& h, Progress& pr) {
+  const long k = timing.steps;
+  servo_.apply(s);
+  s.step();
+  ++timing.steps;
+  const double e1 = -(s.walls.length(2) - L0_[2]) / L0_[2];
+  const double e2 = -(s.walls.length(0) - L0_[0]) / L0_[0];
+  const double e3 = -(s.walls.length(1) - L0_[1]) / L0_[1];
+  res_.gamma = e1 - 0.5 * (e2 + e3);
+  res_.d_eps1 = e1, res_.d_eps2 = e2, res_.d_eps3 = e3;
+  const bool finished = res_.gamma >= p_.shear_strain;
+  if ((k + 1) % 50 == 0 || finished) {
+    const double ke = kinetic_energy(s), ub = unbalanced_ratio(s);
+    res_.max_kinetic_ratio = std::max(res_.max_kinetic_ratio, ke / std::max(e_el0_, 1e-300));
+    res_.max_unbalanced_ratio = std::max(res_.max_unbalanced_ratio, ub);
+    pr.update("probe", s.step_count, ub, res_.gamma, res_.gamma / p_.shear_strain);
   }
+  if ((k + 1) % 500 == 0) stability_guard(s);
+  if ((k + 1) % p_.history_interval == 0 || finished) h.record(s, 2, res_.gamma);
+  if (finished) {
+    finish(s);
+    return true;
+  }
+  if (timing.steps < p_.max_steps) return false;
   for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
-  if (gamma < p.shear_strain)
-    throw std::runtime_error("probe did not reach probe.shear_strain within probe.max_steps = " +
-                             std::to_string(p.max_steps) + " steps");
+  throw std::runtime_error("probe did not reach probe.shear_strain within probe.max_steps = " +
+                           std::to_string(p_.max_steps) + " steps");
+}
+
+void ProbeStage::finish(Scene& s) {
+  for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
   const auto sig1 = wall_stresses(s);
-  res.gamma = gamma;
-  res.d_sigma1 = 0.5 * (sig1[4] + sig1[5]) - s1_0;
-  res.G0 = res.d_sigma1 / (2.0 * gamma);
-  const Mat3 lw1 = love_weber_stress(s, true);
-  res.G0_contact = (lw1[2][2] - lw0[2][2]) / (2.0 * gamma);
+  res_.d_sigma1 = 0.5 * (sig1[4] + sig1[5]) - s1_0_;
+  res_.G0 = res_.d_sigma1 / (2.0 * res_.gamma);
+  res_.G0_contact = (love_weber_stress(s, true)[2][2] - lw0_zz_) / (2.0 * res_.gamma);
   // Quasi-static: kinetic energy a negligible share of the stored elastic energy, and the two
   // independent stress measures agree.
-  res.quasi_static = res.max_kinetic_ratio < 1e-4 &&
-                     std::fabs(res.G0 - res.G0_contact) < 0.05 * std::fabs(res.G0);
-  res.timing.wall_s = elapsed_since(t0);
-  return res;
+  res_.quasi_static = res_.max_kinetic_ratio < 1e-4 &&
+                      std::fabs(res_.G0 - res_.G0_contact) < 0.05 * std::fabs(res_.G0);
+  res_.timing = timing;
+}
+
+void ProbeStage::io(StateIO& a) {
+  a("probe.L0", L0_);
+  a("probe.s1_0", s1_0_);
+  a("probe.lw0_zz", lw0_zz_);
+  a("probe.v_axial", v_axial_);
+  a("probe.v_max", servo_.v_max);
+  a("probe.e_el0", e_el0_);
+  a("probe.strain_rate", res_.strain_rate);
+  a("probe.gamma", res_.gamma);
+  a("probe.d_eps1", res_.d_eps1);
+  a("probe.d_eps2", res_.d_eps2);
+  a("probe.d_eps3", res_.d_eps3);
+  a("probe.max_kinetic_ratio", res_.max_kinetic_ratio);
+  a("probe.max_unbalanced_ratio", res_.max_unbalanced_ratio);
 }
 
 }  // namespace tamp

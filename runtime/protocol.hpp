@@ -64,16 +64,75 @@ struct PrepareSettings {
   long history_interval = 100;
 };
 
+// A protocol stage as an object whose loop state is explicit, so a run can stop at any step
+// boundary (checkpoint) and re-enter the loop from saved state (resume) with bitwise the same
+// future. begin() is the set-up on the stage's first entry (it may rebuild and compute forces
+// but takes no step); step() runs one iteration of the loop and returns true when the stage is
+// done (it throws std::runtime_error on a time-out); io() visits the loop state.
+class Stage {
+ public:
+  explicit Stage(const char* name) { timing.name = name; }
+  virtual ~Stage() = default;
+  virtual void begin(Scene& s) = 0;
+  virtual bool step(Scene& s, History& h, Progress& pr) = 0;
+  virtual void io(StateIO& a) = 0;
+  bool started = false;  // begin() has run
+  StageTiming timing;    // steps so far (the loop counter) and wall time, s
+};
+
+// Runs a stage from wherever its state stands (begin() first if it has not started) to its
+// end, calling at_boundary (if set) at every step boundary: before begin() and after each step
+// but the last.
+void run_stage(Stage& stage, Scene& s, History& h, Progress& pr,
+               const std::function<void()>& at_boundary = {});
+
 // Resets translational and angular velocities every `reset_interval` steps (walls fixed).
-StageTiming relax_overlaps(Scene& s, const PrepareSettings& p, History& h, Progress& pr);
-// Servo-controlled isotropic compression until both equilibrium criteria hold; throws
-// std::runtime_error on time-out.
-StageTiming compress_isotropic(Scene& s, const PrepareSettings& p, History& h, Progress& pr);
+class RelaxStage : public Stage {
+ public:
+  explicit RelaxStage(const PrepareSettings& p) : Stage("relax"), p_(p) {}
+  void begin(Scene& s) override;
+  bool step(Scene& s, History& h, Progress& pr) override;
+  void io(StateIO&) override {}  // the loop counter (timing.steps) is all its state
+ private:
+  PrepareSettings p_;
+};
+
+// Servo-controlled isotropic compression until both equilibrium criteria hold.
+class CompressStage : public Stage {
+ public:
+  explicit CompressStage(const PrepareSettings& p);
+  void begin(Scene& s) override;
+  bool step(Scene& s, History& h, Progress& pr) override;
+  void io(StateIO& a) override;
+ private:
+  PrepareSettings p_;
+  Servo servo_;
+  double rmin_ = 0.0;  // m, smallest radius (automatic wall-speed cap)
+};
 
 // The same end state by FIRE energy minimisation (Bitzek et al. 2006, with the FIRE 2.0
 // restart of Guenole et al. 2020) of the enthalpy U + sigma0 V: particles and the six walls are
 // the degrees of freedom; a wall's generalised force is its contact force minus sigma0 A.
-// Reaches the same two equilibrium criteria; throws std::runtime_error on time-out.
+// Reaches the same two equilibrium criteria.
+class FireStage : public Stage {
+ public:
+  explicit FireStage(const PrepareSettings& p) : Stage("compress"), p_(p) {}
+  void begin(Scene& s) override;
+  bool step(Scene& s, History& h, Progress& pr) override;
+  void io(StateIO& a) override;
+ private:
+  PrepareSettings p_;
+  double alpha_ = 0.0;       // velocity mixing
+  long n_pos_ = 0;           // steps since the power last turned negative
+  double dt_max_ = 0.0, dt_ = 0.0;  // s
+  std::array<double, 6> wv_{};      // outward wall speeds, m/s
+  double wall_mass_ = 0.0;          // kg
+};
+
+// Function forms: one stage from its start to its end. compress_* throw std::runtime_error on
+// time-out.
+StageTiming relax_overlaps(Scene& s, const PrepareSettings& p, History& h, Progress& pr);
+StageTiming compress_isotropic(Scene& s, const PrepareSettings& p, History& h, Progress& pr);
 StageTiming compress_fire(Scene& s, const PrepareSettings& p, History& h, Progress& pr);
 
 struct ProbeSettings {
@@ -96,6 +155,24 @@ struct ProbeResult {
 };
 // Drained triaxial probe along z: axial walls strain at a constant rate, lateral walls hold
 // the confining stress by servo, contacts switch to Hertz-Mindlin (springs start at zero).
+class ProbeStage : public Stage {
+ public:
+  explicit ProbeStage(const ProbeSettings& p);
+  void begin(Scene& s) override;
+  bool step(Scene& s, History& h, Progress& pr) override;
+  void io(StateIO& a) override;
+  const ProbeResult& result() const { return res_; }  // complete once step() returned true
+ private:
+  void finish(Scene& s);
+  ProbeSettings p_;
+  ProbeResult res_;
+  Servo servo_;
+  std::array<double, 3> L0_{};  // m, box lengths at the start
+  double s1_0_ = 0.0;           // Pa, axial wall stress at the start
+  double lw0_zz_ = 0.0;         // Pa, axial Love-Weber stress at the start
+  double v_axial_ = 0.0;        // m/s
+  double e_el0_ = 0.0;          // J, elastic energy at the start
+};
 ProbeResult triaxial_probe(Scene& s, const ProbeSettings& p, History& h, Progress& pr);
 
 // Critical step of the lightest sphere with six contacts at the overlap that a stress of

@@ -5,10 +5,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <numeric>
 #include <stdexcept>
 
+#include "runtime/checkpoint.hpp"
 #include "runtime/measure.hpp"
 #include "runtime/mixture.hpp"
 #include "runtime/packing.hpp"
@@ -111,19 +113,7 @@ std::vector<T> in_user_order(const Scene& s, const AlignedVector<T>& a) {
   return out;
 }
 
-}  // namespace
-
-nlohmann::json run_protocol(const Config& cfg, const std::string& out_path, int threads) {
-  const auto t0 = std::chrono::steady_clock::now();
-  if (threads > 0) omp_set_num_threads(threads);
-  if (cfg.probe.method != "dynamic")
-    throw std::runtime_error(cfg.source + ": probe.method: \"" + cfg.probe.method +
-                             "\" is not available yet (only \"dynamic\")");
-  Built b = build_scene(cfg);
-  Scene& s = b.scene;
-  History hist;
-  Progress progress(cfg.output.progress);
-
+PrepareSettings prepare_settings(const Config& cfg) {
   PrepareSettings ps;
   ps.confining_stress = cfg.prepare.confining_stress;
   ps.unbalanced_ratio = cfg.prepare.unbalanced_ratio;
@@ -132,23 +122,16 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path, int 
   ps.time_step_safety = cfg.prepare.time_step_safety;
   ps.servo_gain = cfg.prepare.servo_gain;
   ps.max_wall_speed = cfg.prepare.max_wall_speed;
-  ps.relax_steps = b.generated ? cfg.prepare.relax_steps : 0;
+  // A packing is taken as it is: no overlap relaxation.
+  ps.relax_steps = cfg.sample.packing.empty() ? cfg.prepare.relax_steps : 0;
   ps.relax_reset_interval = cfg.prepare.relax_reset_interval;
   ps.max_steps = cfg.prepare.max_steps;
   ps.check_interval = cfg.prepare.check_interval;
   ps.history_interval = cfg.output.history_interval;
+  return ps;
+}
 
-  std::vector<StageTiming> stages;
-  if (ps.relax_steps > 0) stages.push_back(relax_overlaps(s, ps, hist, progress));
-  if (cfg.prepare.method == "fire") stages.push_back(compress_fire(s, ps, hist, progress));
-  else stages.push_back(compress_isotropic(s, ps, hist, progress));
-  const ContactCounts cc = contact_counts(s);
-  const SampleState st = sample_state(s);
-  std::vector<double> diam(static_cast<std::size_t>(s.ps.n));
-  for (std::int64_t i = 0; i < s.ps.n; ++i) diam[i] = 2.0 * s.ps.radius[i];
-  const PsdStats psd = psd_stats(diam);
-  const double dt_prepare = s.dt;
-
+ProbeSettings probe_settings(const Config& cfg) {
   ProbeSettings pb;
   pb.shear_strain = cfg.probe.shear_strain;
   pb.strain_rate = cfg.probe.strain_rate;
@@ -159,15 +142,21 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path, int 
   pb.local_damping = cfg.prepare.local_damping;
   pb.max_steps = cfg.probe.max_steps;
   pb.history_interval = cfg.output.history_interval;
-  ProbeResult pr = triaxial_probe(s, pb, hist, progress);
-  stages.push_back(pr.timing);
-  progress.done();
-  const double wall_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return pb;
+}
 
-  nlohmann::json j;
-  j["G0"] = pr.G0;
-  j["G0_contact"] = pr.G0_contact;
+// Summary fields fixed by the generation.
+void record_generation(const Built& b, nlohmann::json& j) {
+  j["fines_content"] = b.achieved_fc;
+  j["n_coarse"] = b.n_coarse;
+  j["n_fines"] = b.n_fines;
+  j["warnings"] = b.warnings;
+}
+
+// Measurements of the prepared sample, taken before the probe.
+void record_prepared(const Scene& s, nlohmann::json& j) {
+  const ContactCounts cc = contact_counts(s);
+  const SampleState st = sample_state(s);
   j["void_ratio"] = st.void_ratio;
   j["CN_m"] = cc.cn_m;
   j["CN_rattler_free"] = cc.cn_rattler_free;
@@ -190,20 +179,12 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path, int 
   j["contact_mean_stress"] =
       (st.contact_stress[0][0] + st.contact_stress[1][1] + st.contact_stress[2][2]) / 3.0;
   j["unbalanced_ratio"] = st.unbalanced_ratio;
-  j["fines_content"] = b.achieved_fc;
-  j["fines_content_requested"] = cfg.sample.fines_content;
-  j["psr"] = cfg.sample.psr;
-  j["seed"] = cfg.sample.seed;
-  j["n_coarse"] = b.n_coarse;
-  j["n_fines"] = b.n_fines;
-  j["d10"] = psd.d10;
-  j["d30"] = psd.d30;
-  j["d50"] = psd.d50;
-  j["d60"] = psd.d60;
-  j["Cu"] = psd.cu_defined ? nlohmann::json(psd.cu) : nlohmann::json(nullptr);
-  j["cu_note"] = psd.cu_note;
-  j["confining_stress"] = cfg.prepare.confining_stress;
-  j["shear_modulus_particle"] = cfg.material.shear_modulus;
+  j["dt"] = s.dt;
+}
+
+void record_probe(const ProbeResult& pr, nlohmann::json& j) {
+  j["G0"] = pr.G0;
+  j["G0_contact"] = pr.G0_contact;
   j["gamma"] = pr.gamma;
   j["d_sigma1"] = pr.d_sigma1;
   j["d_eps1"] = pr.d_eps1;
@@ -213,17 +194,36 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path, int 
   j["probe_max_kinetic_ratio"] = pr.max_kinetic_ratio;
   j["probe_max_unbalanced_ratio"] = pr.max_unbalanced_ratio;
   j["probe_quasi_static"] = pr.quasi_static;
-  j["dt"] = dt_prepare;
+}
+
+// The fields of the config and of the final state; the PSD does not depend on the store order.
+void record_final(const Config& cfg, const Scene& s, const PsdStats& psd, nlohmann::json& j) {
+  j["fines_content_requested"] = cfg.sample.fines_content;
+  j["psr"] = cfg.sample.psr;
+  j["seed"] = cfg.sample.seed;
+  j["d10"] = psd.d10;
+  j["d30"] = psd.d30;
+  j["d50"] = psd.d50;
+  j["d60"] = psd.d60;
+  j["Cu"] = psd.cu_defined ? nlohmann::json(psd.cu) : nlohmann::json(nullptr);
+  j["cu_note"] = psd.cu_note;
+  // Cu of each fraction alone: Cu,c and Cu,f of the paper's Eq. (7); null when it is empty.
+  for (const std::int32_t f : {0, 1}) {
+    std::vector<double> d;
+    for (std::int64_t i = 0; i < s.ps.n; ++i)
+      if (s.ps.fraction[i] == f) d.push_back(2.0 * s.ps.radius[i]);
+    const PsdStats pf = psd_stats(d);
+    j[f == 0 ? "Cu_coarse" : "Cu_fines"] = pf.cu_defined ? nlohmann::json(pf.cu) : nlohmann::json(nullptr);
+  }
+  j["confining_stress"] = cfg.prepare.confining_stress;
+  j["shear_modulus_particle"] = cfg.material.shear_modulus;
   j["steps"] = s.step_count;
   j["rebuilds"] = s.rebuilds;
   j["threads"] = omp_get_max_threads();
-  for (const auto& t : stages) {
-    j["steps_" + t.name] = t.steps;
-    j["wall_s_" + t.name] = t.wall_s;
-  }
-  j["warnings"] = b.warnings;
-  j["wall_s"] = wall_s;
+}
 
+ResultData result_data(const Config& cfg, const Scene& s, const History& hist,
+                       const PsdStats& psd, const nlohmann::json& j) {
   ResultData out;
   out.version = TAMP_VERSION;
   out.git_commit = TAMP_GIT_COMMIT;
@@ -235,7 +235,7 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path, int 
     else if (v.is_null()) out.scalars.emplace_back(k, std::nan(""));
   }
   std::string warn;
-  for (const auto& w : b.warnings) warn += (warn.empty() ? "" : "; ") + w;
+  for (const auto& w : j["warnings"]) warn += (warn.empty() ? "" : "; ") + w.get<std::string>();
   out.strings.emplace_back("warnings", warn);
   out.x = in_user_order(s, s.ps.x);
   out.y = in_user_order(s, s.ps.y);
@@ -257,7 +257,195 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path, int 
     out.history.emplace_back(hist.names[c], hist.columns[c]);
   out.psd.emplace_back("diameter", psd.diameter);
   out.psd.emplace_back("passing", psd.passing);
-  if (!out_path.empty()) write_result(out_path, out);
+  return out;
+}
+
+// A run between two steps: with each stage's loop state, everything a checkpoint holds.
+struct RunState {
+  Scene scene;
+  History history;
+  nlohmann::json summary;  // the result fields known so far
+  std::uint64_t stage = 0; // index of the stage in progress
+  double wall_s = 0.0;     // s, wall time of the earlier sessions of a resumed run
+};
+
+void run_state_io(StateIO& a, std::string& config_text, RunState& r,
+                  const std::vector<Stage*>& stages) {
+  a("config", config_text);
+  std::string version = TAMP_VERSION, commit = TAMP_GIT_COMMIT;  // on loading: read, unused
+  a("tamp_version", version);
+  a("git_commit", commit);
+  // nlohmann writes doubles as the shortest text that reads back to the same bits.
+  std::string summary = r.summary.dump();
+  a("summary", summary);
+  if (!a.saving()) r.summary = nlohmann::json::parse(summary);
+  a("stage", r.stage);
+  a("wall_s", r.wall_s);
+  r.scene.io(a);
+  for (std::size_t c = 0; c < r.history.names.size(); ++c)
+    a("history." + r.history.names[c], r.history.columns[c]);
+  for (Stage* st : stages) {
+    const std::string& name = st->timing.name;
+    a(name + ".started", st->started);
+    a(name + ".steps", st->timing.steps);
+    a(name + ".wall_s", st->timing.wall_s);
+    st->io(a);
+  }
+}
+
+// Keys a resumed run may change: they change no result.
+bool result_neutral(const std::string& difference) {
+  for (const char* key : {"output.progress ", "output.checkpoint_interval ",
+                          "output.checkpoint_steps "})
+    if (difference.rfind(key, 0) == 0) return true;
+  return false;
+}
+
+// Loads the checkpoint into r and the stages; refuses one whose config differs from cfg.
+void resume(const std::string& path, const Config& cfg, RunState& r,
+            const std::vector<Stage*>& stages) {
+  StateIO a = StateIO::load(path);
+  std::string text;
+  a("config", text);
+  std::string differ;
+  for (const std::string& d : differing_keys(parse_config(text, path + " (config)"), cfg))
+    if (!result_neutral(d)) differ += (differ.empty() ? "" : ", ") + d;
+  if (!differ.empty())
+    throw std::runtime_error(path + ": checkpoint does not match " + cfg.source +
+                             ": differing keys " + differ +
+                             " (checkpoint vs config); delete it or run without --resume");
+  std::string version, commit;
+  a("tamp_version", version);
+  a("git_commit", commit);
+  if (version != TAMP_VERSION || commit != TAMP_GIT_COMMIT)
+    std::fprintf(stderr, "tamp: warning: %s was written by tamp %s (commit %s), this is %s (%s): "
+                 "the result may differ in the last bits from an uninterrupted run\n",
+                 path.c_str(), version.c_str(), commit.c_str(), TAMP_VERSION, TAMP_GIT_COMMIT);
+  run_state_io(a, text, r, stages);
+  if (r.stage >= stages.size())
+    throw std::runtime_error(path + ": checkpoint names stage " + std::to_string(r.stage) +
+                             " of " + std::to_string(stages.size()));
+}
+
+}  // namespace
+
+nlohmann::json run_protocol(const Config& cfg, const std::string& out_path, int threads) {
+  RunOptions o;
+  o.threads = threads;
+  return run_protocol(cfg, out_path, o);
+}
+
+nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
+                            const RunOptions& opt) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (opt.threads > 0) omp_set_num_threads(opt.threads);
+  if (cfg.probe.method != "dynamic")
+    throw std::runtime_error(cfg.source + ": probe.method: \"" + cfg.probe.method +
+                             "\" is not available yet (only \"dynamic\")");
+  const PrepareSettings ps = prepare_settings(cfg);
+  RelaxStage relax(ps);
+  CompressStage compress(ps);
+  FireStage fire(ps);
+  ProbeStage probe(probe_settings(cfg));
+  std::vector<Stage*> stages;
+  if (ps.relax_steps > 0) stages.push_back(&relax);
+  if (cfg.prepare.method == "fire") stages.push_back(&fire);
+  else stages.push_back(&compress);
+  stages.push_back(&probe);
+
+  const std::string ckpt = out_path.empty() ? "" : checkpoint_path(out_path);
+  if (!ckpt.empty() && ckpt == out_path)
+    throw std::runtime_error(out_path + ": a result file must not have the extension .ckpt");
+  RunState r;
+  bool resumed = false;
+  if (opt.resume && !ckpt.empty()) {
+    if (std::filesystem::exists(ckpt)) {
+      resume(ckpt, cfg, r, stages);
+      resumed = true;
+      std::fprintf(stderr, "tamp: resuming %s at step %lld (%s)\n", ckpt.c_str(),
+                   static_cast<long long>(r.scene.step_count), stages[r.stage]->timing.name.c_str());
+    } else {
+      std::fprintf(stderr, "tamp: no checkpoint %s; starting from the beginning\n", ckpt.c_str());
+    }
+  } else if (!ckpt.empty() && std::filesystem::exists(ckpt)) {
+    std::fprintf(stderr, "tamp: starting afresh; %s will be replaced (--resume continues it)\n",
+                 ckpt.c_str());
+  }
+  if (!resumed) {
+    Built b = build_scene(cfg);
+    r.scene = std::move(b.scene);
+    record_generation(b, r.summary);
+  }
+  Scene& s = r.scene;
+  Progress progress(cfg.output.progress);
+
+  // Checkpoints at step boundaries: every checkpoint_steps steps, every checkpoint_interval s
+  // of wall time, and when a stop is requested (then the run ends with RunInterrupted).
+  auto last_save = std::chrono::steady_clock::now();
+  std::int64_t last_saved_step = -1;
+  const auto session_s = [&] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  };
+  const auto save = [&] {
+    const double before = r.wall_s;
+    r.wall_s += session_s();
+    StateIO a;
+    std::string text = cfg.text;
+    run_state_io(a, text, r, stages);
+    r.wall_s = before;
+    a.write(ckpt);
+    last_save = std::chrono::steady_clock::now();
+    last_saved_step = s.step_count;
+  };
+  const auto at_boundary = [&] {
+    if (ckpt.empty()) return;
+    const bool stop = (opt.stop && *opt.stop != 0) ||
+                      (opt.stop_at_step >= 0 && s.step_count >= opt.stop_at_step);
+    if (stop) {
+      save();
+      throw RunInterrupted("stopped at step " + std::to_string(s.step_count) + " (" +
+                           stages[r.stage]->timing.name + "); checkpoint " + ckpt +
+                           " written; continue with --resume");
+    }
+    const long every = cfg.output.checkpoint_steps;
+    const double interval = cfg.output.checkpoint_interval;
+    const bool due =
+        (every > 0 && s.step_count % every == 0 && s.step_count != last_saved_step) ||
+        (interval > 0 && std::chrono::duration<double>(std::chrono::steady_clock::now() -
+                                                       last_save).count() >= interval);
+    if (!due) return;
+    try {
+      save();
+    } catch (const std::runtime_error& e) {
+      // A failed periodic checkpoint costs only insurance: the previous one stays valid.
+      std::fprintf(stderr, "tamp: warning: checkpoint not written: %s\n", e.what());
+      last_save = std::chrono::steady_clock::now();
+    }
+  };
+
+  for (; r.stage < stages.size(); ++r.stage) {
+    Stage& stage = *stages[r.stage];
+    run_stage(stage, s, r.history, progress, at_boundary);
+    if (&stage == &compress || &stage == &fire) record_prepared(s, r.summary);
+    if (&stage == &probe) record_probe(probe.result(), r.summary);
+    r.summary["steps_" + stage.timing.name] = stage.timing.steps;
+    r.summary["wall_s_" + stage.timing.name] = stage.timing.wall_s;
+  }
+  progress.done();
+
+  nlohmann::json& j = r.summary;
+  std::vector<double> diam(static_cast<std::size_t>(s.ps.n));
+  for (std::int64_t i = 0; i < s.ps.n; ++i) diam[i] = 2.0 * s.ps.radius[i];
+  const PsdStats psd = psd_stats(diam);
+  record_final(cfg, s, psd, j);
+  j["wall_s"] = r.wall_s + session_s();
+  if (!out_path.empty()) {
+    write_result(out_path, result_data(cfg, s, r.history, psd, j));
+    // Only once the result is in place: a kill in between leaves both, and a resume redoes
+    // the tail and writes the same result.
+    std::filesystem::remove(ckpt);
+    std::filesystem::remove(ckpt + ".tmp");
+  }
   return j;
 }
 

@@ -2,10 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <sstream>
+#include <stdexcept>
 
 #include "kernels/integrate.hpp"
 #include "kernels/parallel.hpp"
+#include "runtime/checkpoint.hpp"
 
 namespace tamp {
 
@@ -134,6 +137,71 @@ bool Scene::needs_rebuild() const {
     for (int k = 0; k < 6; ++k)
       wmax = std::max(wmax, std::fabs(walls.position[k] - walls0_.position[k]));
   return std::max(std::sqrt(d2), wmax) > 0.5 * skin;
+}
+
+void Scene::io(StateIO& a) {
+  a("ps.n", ps.n);
+  // Names in the order of ParticleStore::double_arrays(); a new array must be named here.
+  static const char* const names[] = {"x",  "y",  "z",  "vx", "vy", "vz",     "wx",       "wy",
+                                      "wz", "fx", "fy", "fz", "tx", "ty", "tz", "radius",
+                                      "inv_mass", "inv_inertia"};
+  const auto arrays = ps.double_arrays();
+  if (arrays.size() != std::size(names))
+    throw std::logic_error("Scene::io: ParticleStore has an array without a checkpoint name");
+  for (std::size_t k = 0; k < arrays.size(); ++k) a(std::string("ps.") + names[k], *arrays[k]);
+  a("ps.fraction", ps.fraction);
+  a("ps.id", ps.id);
+  a("domain.periodic", domain.periodic);
+  a("domain.lo", domain.lo);
+  a("domain.length", domain.length);
+  a("has_walls", has_walls);
+  a("walls.position", walls.position);
+  a("walls.velocity", walls.velocity);
+  a("material.shear_modulus", material.shear_modulus);
+  a("material.poisson_ratio", material.poisson_ratio);
+  a("material.friction", material.friction);
+  a("material.normal_damping", material.normal_damping);
+  a("material.tangential_damping", material.tangential_damping);
+  a("density", density);
+  int m = static_cast<int>(model);
+  a("model", m);
+  if (m < 0 || m > static_cast<int>(ContactModel::MindlinNoSlip))
+    throw std::runtime_error("checkpoint: unknown contact model " + std::to_string(m));
+  model = static_cast<ContactModel>(m);
+  a("rotation", rotation);
+  a("dt", dt);
+  a("local_damping", local_damping);
+  a("skin", skin);
+  a("grid.multilevel", grid.multilevel);
+  a("grid.level_ratio", grid.level_ratio);
+  a("grid.max_levels", grid.max_levels);
+  a("reorder_every", reorder_every);
+  a("list.n_particles", list.n_particles);
+  a("list.row_start", list.row_start);
+  a("list.pair_i", list.pair_i);
+  a("list.pair_j", list.pair_j);
+  a("list.trow_start", list.trow_start);
+  a("list.tpair", list.tpair);
+  a("list.skin", list.skin);
+  for (auto [name, arr] : {std::pair{"fx", &state.fx}, {"fy", &state.fy}, {"fz", &state.fz},
+                           {"fn", &state.fn}, {"tix", &state.tix}, {"tiy", &state.tiy},
+                           {"tiz", &state.tiz}, {"tjx", &state.tjx}, {"tjy", &state.tjy},
+                           {"tjz", &state.tjz}, {"sx", &state.sx}, {"sy", &state.sy},
+                           {"sz", &state.sz}})
+    a(std::string("state.") + name, *arr);
+  a("wall_cand", wall_cand);
+  a("wall_fn", wall_fn);
+  a("wall_gap", wall_gap);
+  a("step_count", step_count);
+  a("time", time);
+  a("rebuilds", rebuilds);
+  a("x0", x0_);
+  a("y0", y0_);
+  a("z0", z0_);
+  a("walls0.position", walls0_.position);
+  a("walls0.velocity", walls0_.velocity);
+  a("built", built_);
+  a("state_tangential", state_tangential_);
 }
 
 void Scene::compute_forces() {

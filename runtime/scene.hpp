@@ -25,6 +25,8 @@ struct InstabilityError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+class StateIO;  // runtime/checkpoint.hpp
+
 struct Scene {
   ParticleStore ps;
   Domain domain;          // periodic axes and their lengths
@@ -58,6 +60,10 @@ struct Scene {
   // One time step: rebuild if needed, forces, integration, wall motion.
   void step();
   bool needs_rebuild() const;
+
+  // Saves or loads every member, private ones included (the pair list and the reference
+  // positions of the rebuild check): a loaded scene steps bitwise as the saved one would.
+  void io(StateIO& a);
 
   bool tangential() const { return model != ContactModel::Frictionless; }
   double volume() const;  // box volume from the walls and periodic lengths, m^3
