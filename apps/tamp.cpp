@@ -4,12 +4,14 @@
 #include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <iostream>
 #include <nlohmann/json.hpp>
 
 #include "runtime/bench_scene.hpp"
 #include "runtime/config.hpp"
 #include "runtime/run.hpp"
+#include "runtime/sweep.hpp"
 
 namespace {
 
@@ -56,6 +58,33 @@ int bench_scene_main(const std::string& path, const tamp::BenchOptions& o, bool 
   return 0;
 }
 
+// Checks the options and the whole grid before anything runs; with --dry-run lists the
+// shard's runs and their status instead.
+int sweep_main(const std::string& grid, const std::string& dir, const std::string& shard,
+               tamp::SweepOptions o, bool mpi, bool dry_run) {
+  if (o.jobs < 1) throw std::runtime_error("--jobs " + std::to_string(o.jobs) + ": must be >= 1");
+  if (o.threads_per_run < 1)
+    throw std::runtime_error("--threads-per-run " + std::to_string(o.threads_per_run) +
+                             ": must be >= 1");
+  o.shard = tamp::parse_shard(shard);
+  const tamp::SweepPlan plan = tamp::plan_sweep(grid, dir);
+  if (dry_run) {
+    tamp::SweepRecord record(plan);
+    record.scan();
+    for (const tamp::SweepRun& r : plan.runs)
+      if (tamp::in_shard(r.index, o.shard))
+        std::cout << r.index << " " << r.name << " " << record.status(r.index) << "\n";
+    return 0;
+  }
+  o.executable = std::filesystem::read_symlink("/proc/self/exe").string();
+  const int failed = mpi || tamp::launched_by_mpi() ? tamp::run_sweep_mpi(plan, o)
+                                                    : tamp::run_sweep(plan, o);
+  if (failed > 0)
+    throw std::runtime_error("sweep: " + std::to_string(failed) + " runs failed (see " +
+                             plan.dir + "/manifest.json and the runs' .log files)");
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -85,6 +114,20 @@ int main(int argc, char** argv) {
   run->add_option("--threads", run_opt.threads, "OpenMP threads (default: all cores)");
   run->add_flag("--resume", run_opt.resume,
                 "continue from OUT's checkpoint (OUT.ckpt) if there is one, else start afresh");
+
+  std::string sweep_grid, sweep_dir, sweep_shard = "1/1";
+  tamp::SweepOptions sweep_opt;
+  bool sweep_mpi = false, sweep_dry = false;
+  auto* sweep = app.add_subcommand("sweep", "run a grid of configs into DIR (resumable)");
+  sweep->add_option("grid", sweep_grid, "sweep grid TOML: base, [set], [grid]")->required();
+  sweep->add_option("-o,--output", sweep_dir, "output directory (default: GRID's path without .toml)");
+  sweep->add_option("--jobs", sweep_opt.jobs, "runs at once on this machine")->capture_default_str();
+  sweep->add_option("--threads-per-run", sweep_opt.threads_per_run, "OpenMP threads of each run")
+      ->capture_default_str();
+  sweep->add_option("--shard", sweep_shard, "only shard I of N, 1 <= I <= N (run index % N == I - 1)")
+      ->capture_default_str();
+  sweep->add_flag("--mpi", sweep_mpi, "MPI mode (automatic under mpirun with more than one process)");
+  sweep->add_flag("--dry-run", sweep_dry, "list the shard's runs and their status; run nothing");
 
   std::string info_path;
   bool info_json = false;
@@ -120,6 +163,7 @@ int main(int argc, char** argv) {
       }
       return 0;
     }
+    if (*sweep) return sweep_main(sweep_grid, sweep_dir, sweep_shard, sweep_opt, sweep_mpi, sweep_dry);
     if (*info) {
       nlohmann::json j = tamp::result_summary(info_path);
       if (info_json) {
