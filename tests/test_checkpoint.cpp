@@ -1,0 +1,413 @@
+// Checkpoint, resume and crash safety (docs/reliability.md): a run stopped at a step boundary
+// in any stage and resumed gives bitwise the result of the uninterrupted run; SIGTERM writes a
+// checkpoint; SIGKILL at any moment leaves no result or a complete one, and a checkpoint that
+// loads and resumes to the same result; damaged files give one-line errors.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "runtime/checkpoint.hpp"
+#include "runtime/config.hpp"
+#include "runtime/result_io.hpp"
+#include "runtime/run.hpp"
+
+namespace fs = std::filesystem;
+using tamp::ResultData;
+
+namespace {
+
+fs::path scratch() {
+  static const fs::path d = [] {
+    fs::path p = fs::temp_directory_path() / ("tamp_ckpt_" + std::to_string(::getpid()));
+    fs::remove_all(p);
+    fs::create_directories(p);
+    return p;
+  }();
+  return d;
+}
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path d = scratch() / name;
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+// 100 spheres from a dense cloud, loose equilibrium criteria: every stage is short (FIRE about
+// 30 000 steps in all, 0.4 s; dynamic about 95 000, 1.1 s).
+std::string scene_toml(const std::string& method) {
+  return "[sample]\nfines_content = 0.30\npsr = 2.0\nparticles = 100\nseed = 3\n"
+         "initial_solid_fraction = 0.55\n"
+         "[prepare]\nrelax_steps = 400\nunbalanced_ratio = 1.0e-3\nstress_tolerance = 1.0e-2\n"
+         "method = \"" + method + "\"\n"
+         "[output]\nprogress = false\nhistory_interval = 50\n";
+}
+
+fs::path write_config(const fs::path& dir, const std::string& method) {
+  const fs::path p = dir / ("scene_" + method + ".toml");
+  std::ofstream(p) << scene_toml(method);
+  return p;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+template <class T>
+bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
+  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
+}
+
+// Bitwise equality of two result files, except wall-clock times and the thread count.
+void expect_same_result(const ResultData& a, const ResultData& b, const std::string& what) {
+  EXPECT_EQ(a.config_text, b.config_text) << what;
+  ASSERT_EQ(a.scalars.size(), b.scalars.size()) << what;
+  for (std::size_t k = 0; k < a.scalars.size(); ++k) {
+    const auto& [name, va] = a.scalars[k];
+    ASSERT_EQ(name, b.scalars[k].first) << what;
+    if (name.rfind("wall_s", 0) == 0 || name == "threads") continue;
+    EXPECT_EQ(std::memcmp(&va, &b.scalars[k].second, sizeof va), 0)
+        << what << ": /results " << name << " " << va << " vs " << b.scalars[k].second;
+  }
+  EXPECT_EQ(a.strings, b.strings) << what;
+  EXPECT_TRUE(same_bits(a.x, b.x) && same_bits(a.y, b.y) && same_bits(a.z, b.z)) << what;
+  EXPECT_TRUE(same_bits(a.radius, b.radius) && same_bits(a.fraction, b.fraction)) << what;
+  EXPECT_TRUE(same_bits(a.ci, b.ci) && same_bits(a.cj, b.cj)) << what;
+  EXPECT_TRUE(same_bits(a.normal_force, b.normal_force)) << what;
+  EXPECT_TRUE(same_bits(a.tangential_force, b.tangential_force)) << what;
+  ASSERT_EQ(a.history.size(), b.history.size()) << what;
+  for (std::size_t c = 0; c < a.history.size(); ++c)
+    EXPECT_TRUE(same_bits(a.history[c].second, b.history[c].second))
+        << what << ": /history/" << a.history[c].first;
+  ASSERT_EQ(a.psd.size(), b.psd.size()) << what;
+  for (std::size_t c = 0; c < a.psd.size(); ++c)
+    EXPECT_TRUE(same_bits(a.psd[c].second, b.psd[c].second)) << what;
+}
+
+double scalar(const ResultData& r, const std::string& name) {
+  for (const auto& [k, v] : r.scalars)
+    if (k == name) return v;
+  ADD_FAILURE() << "no /results " << name;
+  return 0.0;
+}
+
+// `tamp ARGS` as a child process, stdout and stderr to files in dir.
+pid_t spawn(const std::vector<std::string>& args, const fs::path& dir) {
+  std::vector<std::string> all = {TAMP_BINARY};
+  all.insert(all.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& a : all) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const std::string out = (dir / "stdout").string(), err = (dir / "stderr").string();
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    if (!std::freopen(out.c_str(), "w", stdout) || !std::freopen(err.c_str(), "w", stderr)) ::_exit(126);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  return pid;
+}
+
+// Exit status, or 128 + signal when killed.
+int wait_for(pid_t pid) {
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+}
+
+int tamp_cli(const std::vector<std::string>& args, const fs::path& dir) {
+  return wait_for(spawn(args, dir));
+}
+
+std::vector<std::string> run_args(const fs::path& config, const fs::path& out,
+                                  std::vector<std::string> extra = {}) {
+  std::vector<std::string> a = {"run", config.string(), "-o", out.string(), "--threads", "1"};
+  a.insert(a.end(), extra.begin(), extra.end());
+  return a;
+}
+
+}  // namespace
+
+// ---- the checkpoint file ----------------------------------------------------------------------
+
+TEST(StateIO, RoundTripsEveryRecordKindAndRefusesDamage) {
+  const fs::path dir = fresh_dir("stateio");
+  const std::string path = (dir / "a.ckpt").string();
+  double d = -1.25e-7;
+  long l = -42;
+  bool b = true;
+  std::array<double, 3> arr{1.0, 2.0, 3.0};
+  std::vector<double> v{0.1, 0.2};
+  std::vector<std::int32_t> empty;
+  std::string text = "[sample]\npsr = 2.0\n";
+  {
+    tamp::StateIO a;
+    EXPECT_TRUE(a.saving());
+    a("d", d), a("l", l), a("b", b), a("arr", arr), a("v", v), a("empty", empty), a("text", text);
+    a.write(path);
+  }
+  EXPECT_FALSE(fs::exists(path + ".tmp"));
+  double d2 = 0;
+  long l2 = 0;
+  bool b2 = false;
+  std::array<double, 3> arr2{};
+  std::vector<double> v2{9.0, 9.0, 9.0};
+  std::vector<std::int32_t> empty2{7};
+  std::string text2;
+  tamp::StateIO r = tamp::StateIO::load(path);
+  EXPECT_FALSE(r.saving());
+  r("d", d2), r("l", l2), r("b", b2), r("arr", arr2), r("v", v2), r("empty", empty2), r("text", text2);
+  EXPECT_EQ(std::memcmp(&d, &d2, sizeof d), 0);
+  EXPECT_EQ(l2, l);
+  EXPECT_EQ(b2, b);
+  EXPECT_EQ(arr2, arr);
+  EXPECT_EQ(v2, v);
+  EXPECT_TRUE(empty2.empty());
+  EXPECT_EQ(text2, text);
+  // Records are checked by name, element size and count.
+  EXPECT_THROW(r("missing", d2), std::runtime_error);
+  EXPECT_THROW(r("v", l2), std::runtime_error);    // two values into one
+  std::int32_t i32 = 0;
+  EXPECT_THROW(r("l", i32), std::runtime_error);   // 8-byte record into 4 bytes
+
+  // Truncated, flipped anywhere, not a checkpoint: one-line errors naming the file.
+  const std::string image = slurp(path);
+  const auto expect_refused = [&](const std::string& bytes, const std::string& expect) {
+    std::ofstream(dir / "bad.ckpt", std::ios::binary) << bytes;
+    try {
+      tamp::StateIO::load((dir / "bad.ckpt").string());
+      ADD_FAILURE() << "accepted a damaged checkpoint (" << expect << ")";
+    } catch (const std::runtime_error& e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find("bad.ckpt"), std::string::npos) << m;
+      EXPECT_NE(m.find(expect), std::string::npos) << m;
+      EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+    }
+  };
+  for (std::size_t cut : {image.size() - 1, image.size() / 2, std::size_t{20}})
+    expect_refused(image.substr(0, cut), cut < 24 ? "not a tamp checkpoint" : "damaged");
+  for (std::size_t at = 8; at < image.size(); at += 7) {
+    std::string flipped = image;
+    flipped[at] ^= 0x10;
+    expect_refused(flipped, "damaged");
+  }
+  expect_refused("", "not a tamp checkpoint");
+  EXPECT_THROW(tamp::StateIO::load((dir / "absent.ckpt").string()), std::runtime_error);
+}
+
+TEST(StateIO, CheckpointPathSitsBesideTheResult) {
+  EXPECT_EQ(tamp::checkpoint_path("runs/a.h5"), "runs/a.ckpt");
+  EXPECT_EQ(tamp::checkpoint_path("b"), "b.ckpt");
+}
+
+// ---- resume equals uninterrupted ---------------------------------------------------------------
+
+class ResumeInEachStage : public ::testing::TestWithParam<const char*> {};
+
+// Stops (as a signal would) at the generation (step 0), inside relaxation, inside compression,
+// between compression and probe, and inside the probe; each resume, with 2 threads for one of
+// them, gives bitwise the uninterrupted result.
+TEST_P(ResumeInEachStage, BitwiseEqualToUninterrupted) {
+  const std::string method = GetParam();
+  const fs::path dir = fresh_dir(std::string("stages_") + method);
+  const tamp::Config cfg = tamp::load_config(write_config(dir, method).string());
+  const std::string ref_path = (dir / "ref.h5").string();
+  tamp::RunOptions plain;
+  plain.threads = 1;
+  tamp::run_protocol(cfg, ref_path, plain);
+  const ResultData ref = tamp::read_result(ref_path);
+  EXPECT_FALSE(fs::exists(tamp::checkpoint_path(ref_path)));
+  const long relax = static_cast<long>(scalar(ref, "steps_relax"));
+  const long compress = static_cast<long>(scalar(ref, "steps_compress"));
+  const long probe = static_cast<long>(scalar(ref, "steps_probe"));
+  ASSERT_GT(relax, 10);
+  ASSERT_GT(compress, 10);
+  ASSERT_GT(probe, 10);
+  const std::vector<std::pair<const char*, long>> stops = {
+      {"generation", 0},
+      {"relax", relax / 2 + 1},  // not a multiple of any interval
+      {"compress", relax + compress / 3},
+      {"before probe", relax + compress},
+      {"probe", relax + compress + probe / 2}};
+  for (std::size_t k = 0; k < stops.size(); ++k) {
+    const auto& [stage, step] = stops[k];
+    const std::string out = (dir / (std::string("stop") + std::to_string(k) + ".h5")).string();
+    const std::string ckpt = tamp::checkpoint_path(out);
+    tamp::RunOptions stop = plain;
+    stop.stop_at_step = step;
+    EXPECT_THROW(tamp::run_protocol(cfg, out, stop), tamp::RunInterrupted) << stage;
+    ASSERT_TRUE(fs::exists(ckpt)) << stage;
+    EXPECT_FALSE(fs::exists(out)) << stage;
+    tamp::RunOptions resume = plain;
+    resume.resume = true;
+    resume.threads = k == 2 ? 2 : 1;
+    tamp::run_protocol(cfg, out, resume);
+    EXPECT_FALSE(fs::exists(ckpt)) << stage << ": the checkpoint outlived the result";
+    expect_same_result(ref, tamp::read_result(out), std::string(method) + ", stopped in " + stage);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Methods, ResumeInEachStage, ::testing::Values("fire", "dynamic"));
+
+TEST(Resume, SigtermWritesCheckpointAndResumeGivesSameResult) {
+  const fs::path dir = fresh_dir("sigterm");
+  const fs::path cfg = write_config(dir, "fire");
+  ASSERT_EQ(tamp_cli(run_args(cfg, dir / "ref.h5"), dir), 0) << slurp(dir / "stderr");
+  // Periodic checkpoints show the run is under way; SIGTERM then lands mid-run.
+  const fs::path out = dir / "term.h5", ckpt = tamp::checkpoint_path(out.string());
+  const pid_t pid = spawn(run_args(cfg, out, {"--set", "output.checkpoint_steps=3000"}), dir);
+  const auto t0 = std::chrono::steady_clock::now();
+  while (!fs::exists(ckpt) && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60))
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  ::kill(pid, SIGTERM);
+  const int status = wait_for(pid);
+  const std::string err = slurp(dir / "stderr");
+  ASSERT_EQ(status, 75) << err;
+  EXPECT_NE(err.find("checkpoint"), std::string::npos) << err;
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+  EXPECT_TRUE(fs::exists(ckpt));
+  EXPECT_FALSE(fs::exists(out));
+  // Checkpoint settings change no result: the resumed run may drop them.
+  ASSERT_EQ(tamp_cli(run_args(cfg, out, {"--resume"}), dir), 0) << slurp(dir / "stderr");
+  EXPECT_NE(slurp(dir / "stderr").find("resuming"), std::string::npos);
+  EXPECT_FALSE(fs::exists(ckpt));
+  expect_same_result(tamp::read_result((dir / "ref.h5").string()), tamp::read_result(out.string()),
+                     "SIGTERM and --resume");
+}
+
+TEST(Resume, RefusesCheckpointOfAnotherConfigAndStartsFreshWithoutOne) {
+  const fs::path dir = fresh_dir("mismatch");
+  const tamp::Config cfg = tamp::load_config(write_config(dir, "fire").string());
+  const std::string out = (dir / "m.h5").string();
+  tamp::RunOptions stop;
+  stop.threads = 1;
+  stop.stop_at_step = 100;
+  EXPECT_THROW(tamp::run_protocol(cfg, out, stop), tamp::RunInterrupted);
+  const std::string ckpt = tamp::checkpoint_path(out);
+  ASSERT_TRUE(fs::exists(ckpt));
+  const fs::path config = write_config(dir, "fire");
+  const int status = tamp_cli(run_args(config, out, {"--resume", "--set", "sample.psr=3.0",
+                                                     "--set", "probe.shear_strain=2e-5"}),
+                              dir);
+  const std::string err = slurp(dir / "stderr");
+  EXPECT_EQ(status, 1) << err;
+  EXPECT_NE(err.find("m.ckpt"), std::string::npos) << err;
+  EXPECT_NE(err.find("sample.psr (2.0 vs 3.0)"), std::string::npos) << err;
+  EXPECT_NE(err.find("probe.shear_strain"), std::string::npos) << err;
+  EXPECT_EQ(err.find("sample.seed"), std::string::npos) << err;
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+  EXPECT_TRUE(fs::exists(ckpt)) << "a refused checkpoint must be kept";
+  EXPECT_FALSE(fs::exists(out));
+  // A damaged checkpoint is refused too, never silently replaced.
+  std::string bytes = slurp(ckpt);
+  bytes[bytes.size() / 2] ^= 0x01;
+  std::ofstream(ckpt, std::ios::binary) << bytes;
+  EXPECT_EQ(tamp_cli(run_args(config, out, {"--resume"}), dir), 1);
+  EXPECT_NE(slurp(dir / "stderr").find("damaged checkpoint"), std::string::npos);
+  // --resume without a checkpoint starts afresh and says so.
+  fs::remove(ckpt);
+  ASSERT_EQ(tamp_cli(run_args(config, out, {"--resume"}), dir), 0) << slurp(dir / "stderr");
+  EXPECT_NE(slurp(dir / "stderr").find("starting from the beginning"), std::string::npos);
+  EXPECT_TRUE(fs::exists(out));
+}
+
+// ---- crash safety ------------------------------------------------------------------------------
+
+// SIGKILL at 20 pseudo-random moments spread over a run that checkpoints often (and a little
+// beyond its measured duration, to catch the result being written). After each:
+// only the result (complete, equal to the reference), its .xdmf, the checkpoint (loads) and
+// stale *.tmp files may exist; every fifth directory is resumed to the identical result.
+TEST(CrashSafety, SigkillAtTwentyMomentsLeavesOnlyValidFiles) {
+  const fs::path dir = fresh_dir("kill");
+  const fs::path cfg = write_config(dir, "fire");
+  const std::vector<std::string> every = {"--set", "output.checkpoint_steps=1500"};
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_EQ(tamp_cli(run_args(cfg, dir / "ref.h5", every), dir), 0) << slurp(dir / "stderr");
+  const double run_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const ResultData ref = tamp::read_result((dir / "ref.h5").string());
+
+  std::uint64_t lcg = 20251213;  // fixed seed: the same moments on every run of the test
+  int with_result = 0, with_checkpoint = 0;
+  for (int k = 0; k < 20; ++k) {
+    lcg = lcg * 6364136223846793005ull + 1442695040888963407ull;
+    const double u = static_cast<double>(lcg >> 11) / 9007199254740992.0;
+    const fs::path d = fresh_dir("kill/" + std::to_string(k));
+    const fs::path out = d / "k.h5";
+    const std::string ckpt = tamp::checkpoint_path(out.string());
+    const pid_t pid = spawn(run_args(cfg, out, every), d);
+    std::this_thread::sleep_for(std::chrono::duration<double>(1.15 * run_s * u));
+    ::kill(pid, SIGKILL);
+    const int status = wait_for(pid);
+    EXPECT_TRUE(status == 128 + SIGKILL || status == 0) << "kill " << k << ": status " << status;
+    const std::set<std::string> allowed = {"k.h5", "k.xdmf", "k.ckpt", "k.h5.tmp", "k.xdmf.tmp",
+                                           "k.ckpt.tmp", "stdout", "stderr"};
+    for (const auto& e : fs::directory_iterator(d))
+      EXPECT_TRUE(allowed.count(e.path().filename().string())) << "kill " << k << " left " << e.path();
+    if (fs::exists(out)) {
+      ++with_result;
+      EXPECT_TRUE(fs::exists(d / "k.xdmf")) << "kill " << k;
+      expect_same_result(ref, tamp::read_result(out.string()), "kill " + std::to_string(k));
+    }
+    if (fs::exists(ckpt)) {
+      ++with_checkpoint;
+      EXPECT_NO_THROW(tamp::StateIO::load(ckpt)) << "kill " << k;
+    }
+    if (k % 5 == 4) {
+      std::vector<std::string> resume = every;
+      resume.push_back("--resume");
+      ASSERT_EQ(tamp_cli(run_args(cfg, out, resume), d), 0) << slurp(d / "stderr");
+      expect_same_result(ref, tamp::read_result(out.string()), "resume after kill " + std::to_string(k));
+    }
+  }
+  // The moments did cover the run: some kills found a checkpoint to resume from.
+  EXPECT_GT(with_checkpoint, 5);
+  std::printf("20 SIGKILLs over a %.2f s run: %d left a result, %d a checkpoint\n", run_s,
+              with_result, with_checkpoint);
+}
+
+// A truncated or byte-flipped result file gives `tamp info` one line naming it and a non-zero
+// exit. Flips land in the /results attributes' object header, which HDF5 1.8 checksums.
+TEST(CrashSafety, DamagedResultFileGivesCleanInfoError) {
+  const fs::path dir = fresh_dir("damaged");
+  const tamp::Config cfg = tamp::load_config(write_config(dir, "fire").string());
+  const fs::path good = dir / "good.h5";
+  tamp::RunOptions plain;
+  plain.threads = 1;
+  tamp::run_protocol(cfg, good.string(), plain);
+  const std::string image = slurp(good);
+  ASSERT_EQ(tamp_cli({"info", good.string()}, dir), 0);
+  const auto expect_clean_error = [&](const std::string& bytes, const std::string& what) {
+    const fs::path bad = dir / "bad.h5";
+    std::ofstream(bad, std::ios::binary) << bytes;
+    EXPECT_NE(tamp_cli({"info", bad.string()}, dir), 0) << what;
+    const std::string err = slurp(dir / "stderr");
+    EXPECT_NE(err.find("bad.h5"), std::string::npos) << what << ": " << err;
+    EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << what << ": " << err;
+  };
+  for (std::size_t cut : {image.size() / 2, image.size() / 10, std::size_t{100}})
+    expect_clean_error(image.substr(0, cut), "truncated to " + std::to_string(cut));
+  const std::size_t at = image.find("G0_contact");
+  ASSERT_NE(at, std::string::npos);
+  for (std::size_t offset : {std::size_t{0}, std::size_t{20}}) {
+    std::string flipped = image;
+    flipped[at + offset] ^= 0x20;
+    expect_clean_error(flipped, "flipped at " + std::to_string(at + offset));
+  }
+}
