@@ -175,7 +175,9 @@ StageTiming compress_fire(Scene& s, const PrepareSettings& p, History& h, Progre
 ProbeResult triaxial_probe(Scene& s, const ProbeSettings& p, History& h, Progress& pr) {
   ProbeStage stage(p);
   run_stage(stage, s, h, pr);
-  return stage.result();
+  ProbeResult r = stage.result();
+  r.timing = stage.timing;  // with the wall time up to the stage's very end
+  return r;
 }
 
 // ---- relaxation ----------------------------------------------------------------------------

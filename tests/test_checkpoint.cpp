@@ -217,6 +217,24 @@ TEST(StateIO, CheckpointPathSitsBesideTheResult) {
   EXPECT_EQ(tamp::checkpoint_path("b"), "b.ckpt");
 }
 
+TEST(StateIO, CheckpointKeysAreValidatedAndDifferencesNamed) {
+  EXPECT_THROW(tamp::parse_config("[output]\ncheckpoint_interval = -1.0\n", "c.toml"),
+               tamp::ConfigError);
+  EXPECT_THROW(tamp::parse_config("[output]\ncheckpoint_steps = 2.5\n", "c.toml"),
+               tamp::ConfigError);
+  const tamp::Config a = tamp::parse_config("", "a.toml");
+  EXPECT_EQ(a.output.checkpoint_interval, 600.0);
+  EXPECT_EQ(a.output.checkpoint_steps, 0);
+  EXPECT_TRUE(tamp::differing_keys(a, a).empty());
+  const tamp::Config b = tamp::parse_config(
+      "[sample]\nseed = 7\n[prepare]\nmethod = \"fire\"\n[output]\ncheckpoint_steps = 10\n",
+      "b.toml");
+  EXPECT_EQ(tamp::differing_keys(a, b),
+            (std::vector<std::string>{"sample.seed (1 vs 7)",
+                                      "prepare.method (\"dynamic\" vs \"fire\")",
+                                      "output.checkpoint_steps (0 vs 10)"}));
+}
+
 // ---- resume equals uninterrupted ---------------------------------------------------------------
 
 class ResumeInEachStage : public ::testing::TestWithParam<const char*> {};
