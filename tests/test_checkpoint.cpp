@@ -240,8 +240,8 @@ TEST(StateIO, CheckpointKeysAreValidatedAndDifferencesNamed) {
 class ResumeInEachStage : public ::testing::TestWithParam<const char*> {};
 
 // Stops (as a signal would) at the generation (step 0), inside relaxation, inside compression,
-// between compression and probe, and inside the probe; each resume, with 2 threads for one of
-// them, gives bitwise the uninterrupted result.
+// between compression and probe, and inside the probe; each resume (the last with 2 threads)
+// gives bitwise the uninterrupted result.
 TEST_P(ResumeInEachStage, BitwiseEqualToUninterrupted) {
   const std::string method = GetParam();
   const fs::path dir = fresh_dir(std::string("stages_") + method);
@@ -275,14 +275,16 @@ TEST_P(ResumeInEachStage, BitwiseEqualToUninterrupted) {
     EXPECT_FALSE(fs::exists(out)) << stage;
     tamp::RunOptions resume = plain;
     resume.resume = true;
-    resume.threads = k == 2 ? 2 : 1;
+    // The probe resume (the shortest tail) with 2 threads: the checkpoint is thread-neutral.
+    resume.threads = k + 1 == stops.size() ? 2 : 1;
     tamp::run_protocol(cfg, out, resume);
     EXPECT_FALSE(fs::exists(ckpt)) << stage << ": the checkpoint outlived the result";
     expect_same_result(ref, tamp::read_result(out), std::string(method) + ", stopped in " + stage);
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Methods, ResumeInEachStage, ::testing::Values("fire", "dynamic"));
+INSTANTIATE_TEST_SUITE_P(Methods, ResumeInEachStage, ::testing::Values("fire", "dynamic"),
+                         [](const auto& info) { return std::string(info.param); });
 
 TEST(Resume, SigtermWritesCheckpointAndResumeGivesSameResult) {
   const fs::path dir = fresh_dir("sigterm");
