@@ -10,6 +10,7 @@
 
 #include "runtime/bench_scene.hpp"
 #include "runtime/config.hpp"
+#include "runtime/fit_report.hpp"
 #include "runtime/run.hpp"
 #include "runtime/sweep.hpp"
 
@@ -85,6 +86,27 @@ int sweep_main(const std::string& grid, const std::string& dir, const std::strin
   return 0;
 }
 
+// Writes FIT.json and FIT.md (default: DIR/fit.json for one directory, else ./fit.json) and
+// prints the Markdown report.
+int fit_main(const std::vector<std::string>& inputs, std::string out, const tamp::FitOptions& o) {
+  namespace fs = std::filesystem;
+  const tamp::RunTable table = tamp::load_runs(inputs);
+  nlohmann::json fit;
+  try {
+    fit = tamp::fit_runs(table, o);
+  } catch (const tamp::FitError& e) {
+    const std::string more = inputs.size() > 1 ? " (+" + std::to_string(inputs.size() - 1) + " more)" : "";
+    throw std::runtime_error(inputs[0] + more + ": " + e.what());
+  }
+  if (out.empty()) out = (fs::is_directory(inputs[0]) ? fs::path(inputs[0]) / "fit.json" : fs::path("fit.json")).string();
+  fs::path md = out;
+  md = md.extension() == ".json" ? md.replace_extension(".md") : fs::path(out + ".md");
+  const std::string report = tamp::fit_markdown(fit);
+  tamp::write_text_files({{out, fit.dump(2) + "\n"}, {md.string(), report}});
+  std::cout << report;
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -135,6 +157,34 @@ int main(int argc, char** argv) {
   info->add_option("result", info_path, "result file (.h5)")->required();
   info->add_flag("--json", info_json, "print one JSON object");
 
+  std::vector<std::string> fit_inputs;
+  std::string fit_out;
+  tamp::FitOptions fit_opt;
+  double cu_f = 0, cu_c = 0;
+  bool no_holdout = false;
+  auto* fit = app.add_subcommand("fit", "Cu^m fits of the paper's Eqs. (4)-(9) over results");
+  fit->add_option("results", fit_inputs, "sweep directory, .h5 result files or summary.csv")->required();
+  fit->add_option("-o,--output", fit_out, "FIT.json (FIT.md beside it; default DIR/fit.json)");
+  auto* fit_cu_f = fit->add_option("--cu-f", cu_f, "Cu of the fines (default: mean of the runs' Cu_fines)");
+  auto* fit_cu_c = fit->add_option("--cu-c", cu_c, "Cu of the coarse (default: mean of the runs' Cu_coarse)");
+  fit->add_option("--holdout", fit_opt.holdout, "PSR values kept out of Eqs. (8)-(9), validated")
+      ->capture_default_str();
+  fit->add_flag("--no-holdout", no_holdout, "hold no PSR out");
+
+  std::string predict_fit;
+  double p_psr = 0, p_fc = 0, p_cn = 0, p_sigma0 = 200e3, p_gp = 29e9;
+  bool printed = false;
+  auto* predict = app.add_subcommand("predict", "Cu^m (Eqs. (7)-(9)) and G0 (Eq. (3)) of a mixture");
+  predict->add_option("--psr", p_psr, "coarse / fines mean diameter")->required();
+  predict->add_option("--fc", p_fc, "fines content, mass fraction 0..1")->required();
+  predict->add_option("--cn", p_cn, "mechanical coordination number CN_m")->required();
+  predict->add_option("--sigma0", p_sigma0, "confining stress, Pa")->capture_default_str();
+  predict->add_option("--gp", p_gp, "particle shear modulus, Pa")->capture_default_str();
+  auto* predict_fit_opt = predict->add_option("--fit", predict_fit, "coefficients from a tamp fit JSON "
+                                              "(default: the ln(PSR) fit of the paper's Table 2)");
+  predict->add_flag("--printed", printed, "the paper's Eqs. (8)-(9) as printed (a and b swapped)")
+      ->excludes(predict_fit_opt);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -164,6 +214,17 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*sweep) return sweep_main(sweep_grid, sweep_dir, sweep_shard, sweep_opt, sweep_mpi, sweep_dry);
+    if (*fit) {
+      if (*fit_cu_f) fit_opt.cu_f = cu_f;
+      if (*fit_cu_c) fit_opt.cu_c = cu_c;
+      if (no_holdout) fit_opt.holdout.clear();
+      return fit_main(fit_inputs, fit_out, fit_opt);
+    }
+    if (*predict) {
+      const tamp::CuModel m = predict_fit.empty() ? tamp::cu_model_paper(printed) : tamp::cu_model_from_fit(predict_fit);
+      std::cout << tamp::predict_g0(m, p_psr, p_fc, p_cn, p_sigma0, p_gp).dump() << std::endl;
+      return 0;
+    }
     if (*info) {
       nlohmann::json j = tamp::result_summary(info_path);
       if (info_json) {
