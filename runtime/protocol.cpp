@@ -418,8 +418,8 @@ void ProbeStage::begin(Scene& s) {
   lw0_zz_ = love_weber_stress(s, true)[2][2];
   // Automatic rate: the probe lasts `transit_times` elastic-wave transits of the sample,
   // with the wave speed from a Voigt estimate C11 = (1/V) sum kn l^2 / 5.
-  double rate = p_.strain_rate;
-  if (rate <= 0.0) {
+  double rate = std::copysign(p_.strain_rate, p_.shear_strain);  // negative: extension
+  if (p_.strain_rate <= 0.0) {
     double sum = 0.0, solid = 0.0;
     for (std::int64_t q = 0; q < s.list.size(); ++q) {
       if (s.state.fn[q] <= 0.0) continue;
@@ -439,7 +439,7 @@ void ProbeStage::begin(Scene& s) {
   }
   res_.strain_rate = rate;
   v_axial_ = 0.5 * rate * L0_[2];
-  servo_.v_max = 10.0 * v_axial_ + 1e-12;
+  servo_.v_max = 10.0 * std::fabs(v_axial_) + 1e-12;
   s.walls.velocity[4] = v_axial_;
   s.walls.velocity[5] = -v_axial_;
   e_el0_ = elastic_energy(s);
@@ -455,7 +455,8 @@ bool ProbeStage::step(Scene& s, History& h, Progress& pr) {
   const double e3 = -(s.walls.length(1) - L0_[1]) / L0_[1];
   res_.gamma = e1 - 0.5 * (e2 + e3);
   res_.d_eps1 = e1, res_.d_eps2 = e2, res_.d_eps3 = e3;
-  const bool finished = res_.gamma >= p_.shear_strain;
+  const bool finished =
+      p_.shear_strain > 0 ? res_.gamma >= p_.shear_strain : res_.gamma <= p_.shear_strain;
   if ((k + 1) % 50 == 0 || finished) {
     const double ke = kinetic_energy(s), ub = unbalanced_ratio(s);
     res_.max_kinetic_ratio = std::max(res_.max_kinetic_ratio, ke / std::max(e_el0_, 1e-300));

@@ -155,6 +155,7 @@ struct ProbeResult {
 };
 // Drained triaxial probe along z: axial walls strain at a constant rate, lateral walls hold
 // the confining stress by servo, contacts switch to Hertz-Mindlin (springs start at zero).
+// A negative shear_strain probes in axial extension (the amplitude study of docs/methods.md).
 class ProbeStage : public Stage {
  public:
   explicit ProbeStage(const ProbeSettings& p);

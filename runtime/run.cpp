@@ -11,6 +11,7 @@
 #include <stdexcept>
 
 #include "runtime/checkpoint.hpp"
+#include "runtime/linear_probe.hpp"
 #include "runtime/measure.hpp"
 #include "runtime/mixture.hpp"
 #include "runtime/packing.hpp"
@@ -339,19 +340,18 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
                             const RunOptions& opt) {
   const auto t0 = std::chrono::steady_clock::now();
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
-  if (cfg.probe.method != "dynamic")
-    throw std::runtime_error(cfg.source + ": probe.method: \"" + cfg.probe.method +
-                             "\" is not available yet (only \"dynamic\")");
   const PrepareSettings ps = prepare_settings(cfg);
   RelaxStage relax(ps);
   CompressStage compress(ps);
   FireStage fire(ps);
   ProbeStage probe(probe_settings(cfg));
+  LinearProbeStage linear(probe_settings(cfg));
   std::vector<Stage*> stages;
   if (ps.relax_steps > 0) stages.push_back(&relax);
   if (cfg.prepare.method == "fire") stages.push_back(&fire);
   else stages.push_back(&compress);
-  stages.push_back(&probe);
+  if (cfg.probe.method == "linear") stages.push_back(&linear);
+  else stages.push_back(&probe);
 
   const std::string ckpt = out_path.empty() ? "" : checkpoint_path(out_path);
   if (!ckpt.empty() && ckpt == out_path)
@@ -428,6 +428,10 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
     run_stage(stage, s, r.history, progress, at_boundary);
     if (&stage == &compress || &stage == &fire) record_prepared(s, r.summary);
     if (&stage == &probe) record_probe(probe.result(), r.summary);
+    if (&stage == &linear) {
+      record_probe(linear.result().probe, r.summary);
+      r.summary.update(linear_probe_summary(linear.result()));
+    }
     r.summary["steps_" + stage.timing.name] = stage.timing.steps;
     r.summary["wall_s_" + stage.timing.name] = stage.timing.wall_s;
   }

@@ -1,15 +1,6 @@
 // A simple cubic crystal of n^3 equal spheres between servo walls, prepared to 200 kPa and
-// probed: G0, CN_m, Nc and e against the closed form of docs/protocol.md ("SC lattice").
-//
-// Along z the probe compresses a chain of n - 1 sphere-sphere contacts (R* = R/2) and two
-// sphere-wall contacts (R* = R) in series; contacts along x and y see no relative
-// displacement, so lateral strains vanish to O(delta/R) and
-//   G0 = d_sigma1 / (2 gamma),  d_sigma1 = n^2 dF / L^2,
-//   gamma = dL / L = [(n - 1) (delta(F + dF) - delta(F)) + 2 (delta_w(F + dF) - delta_w(F))] / L
-// with F = sigma0 L^2 / n^2 the contact force and delta, delta_w the Hertz overlaps of a
-// sphere-sphere (R* = R/2) and sphere-wall (R* = R) contact. This is the secant modulus over
-// the probe (Hertz stiffens by ~1 % over gamma = 1e-5); the tangent is
-//   G0_t = L / (2 (L^2 / n^2) ((n - 1)/kn + 2/kw)).
+// probed: G0, CN_m, Nc and e against the closed form of docs/protocol.md ("SC lattice"),
+// tests/sc_lattice.hpp.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -17,59 +8,11 @@
 
 #include "runtime/measure.hpp"
 #include "runtime/protocol.hpp"
-#include "test_util.hpp"
+#include "sc_lattice.hpp"
 
 using namespace tamp;
-
-namespace {
-struct Closed {
-  double G0, G0_tangent, e, L;
-};
-Closed sc_closed_form(int n, double R, double sigma0, double gamma, const HertzMaterial& m) {
-  const double es = m.effective_modulus();
-  auto overlap = [&](double F, double rstar) {
-    return std::pow(F / (4.0 / 3.0 * es * std::sqrt(rstar)), 2.0 / 3.0);
-  };
-  double L = 2 * R * n;  // box edge; iterate F = sigma0 L^2 / n^2 to self-consistency
-  for (int it = 0; it < 100; ++it)
-    L = (n - 1) * (2 * R - overlap(sigma0 * L * L / (n * n), R / 2)) +
-        2 * (R - overlap(sigma0 * L * L / (n * n), R));
-  const double F = sigma0 * L * L / (n * n);
-  auto dL = [&](double dF) {
-    return (n - 1) * (overlap(F + dF, R / 2) - overlap(F, R / 2)) +
-           2 * (overlap(F + dF, R) - overlap(F, R));
-  };
-  double lo = 0, hi = F;  // bisection for dF with dL(dF) = gamma L
-  for (int it = 0; it < 200; ++it) {
-    const double mid = 0.5 * (lo + hi);
-    (dL(mid) < gamma * L ? lo : hi) = mid;
-  }
-  const double dF = 0.5 * (lo + hi);
-  const double G0 = n * n * dF / (L * L) / (2 * gamma);
-  const double kn = 2 * es * std::sqrt(R / 2 * overlap(F, R / 2));
-  const double kw = 2 * es * std::sqrt(R * overlap(F, R));
-  const double G0t = L / (2 * (L * L / (n * n)) * ((n - 1) / kn + 2 / kw));
-  const double vs = n * n * n * 4.0 / 3.0 * M_PI * R * R * R;
-  return {G0, G0t, L * L * L / vs - 1, L};
-}
-// n^3 touching spheres of radius R in a simple cubic lattice, walls touching the outer layer.
-Scene sc_crystal(int n, double R) {
-  Scene s = test::empty_scene(n * n * n, false, 1.0);
-  int k = 0;
-  for (int ix = 0; ix < n; ++ix)
-    for (int iy = 0; iy < n; ++iy)
-      for (int iz = 0; iz < n; ++iz, ++k) {
-        s.ps.set_sphere(k, R, s.density);
-        s.ps.x[k] = R + 2 * R * ix;
-        s.ps.y[k] = R + 2 * R * iy;
-        s.ps.z[k] = R + 2 * R * iz;
-      }
-  s.has_walls = true;
-  s.walls.position = {0, 2 * R * n, 0, 2 * R * n, 0, 2 * R * n};
-  s.skin = 0.05 * R;
-  return s;
-}
-}  // namespace
+using test::sc_closed_form;
+using test::sc_crystal;
 
 TEST(Lattice, SimpleCubicBetweenServoWallsMatchesClosedForm) {
   const int n = 6;
@@ -93,7 +36,7 @@ TEST(Lattice, SimpleCubicBetweenServoWallsMatchesClosedForm) {
   q.confining_stress = sigma0;
   q.shear_strain = 1e-5;
   ProbeResult r = triaxial_probe(s, q, h, pr);
-  const Closed cf = sc_closed_form(n, R, sigma0, r.gamma, s.material);
+  const test::ScClosedForm cf = sc_closed_form(n, R, sigma0, r.gamma, s.material);
   EXPECT_NEAR(st.void_ratio / cf.e, 1.0, 1e-3);
   // The secant and tangent differ by more than the tolerance: the test can tell them apart.
   ASSERT_GT(cf.G0 / cf.G0_tangent - 1.0, 0.003);

@@ -1,10 +1,12 @@
 // Small scene builders shared by the tests.
 #pragma once
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <random>
 #include <vector>
 
+#include "runtime/mixture.hpp"
 #include "runtime/scene.hpp"
 
 namespace tamp::test {
@@ -34,6 +36,27 @@ inline void random_spheres(Scene& s, double L, double rmin, double size_ratio, s
     s.ps.z[i] = margin + (L - 2 * margin) * u();
     s.ps.set_sphere(i, r, s.density);
   }
+}
+
+// A generated mixture between six walls at its box, as `tamp run` builds it (paper material,
+// frictionless, skin 0.2 x the smallest radius), ready for relax_overlaps and compression.
+inline Scene walled_mixture(const MixtureSpec& spec) {
+  const Mixture m = generate_mixture(spec);
+  const auto n = static_cast<std::int64_t>(m.radius.size());
+  Scene s;
+  s.ps.resize(n);
+  double rmin = m.radius[0];
+  for (std::int64_t i = 0; i < n; ++i) {
+    s.ps.x[i] = m.x[i], s.ps.y[i] = m.y[i], s.ps.z[i] = m.z[i];
+    s.ps.set_sphere(i, m.radius[i], s.density);
+    s.ps.fraction[i] = m.fraction[i];
+    rmin = std::min(rmin, m.radius[i]);
+  }
+  s.has_walls = true;
+  s.walls.position = {0.0, m.box_edge, 0.0, m.box_edge, 0.0, m.box_edge};
+  s.skin = 0.2 * rmin;
+  s.set_model(ContactModel::Frictionless);
+  return s;
 }
 
 }  // namespace tamp::test

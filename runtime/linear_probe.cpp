@@ -1,0 +1,522 @@
+#include "runtime/linear_probe.hpp"
+
+#include <Eigen/Dense>
+#include <Eigen/IterativeLinearSolvers>
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
+#include <algorithm>
+#include <array>
+#include <bit>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+#include <sstream>
+#include <stdexcept>
+
+#include "runtime/measure.hpp"
+
+namespace tamp {
+
+const char* solver_name(LinearSolver s) {
+  switch (s) {
+    case LinearSolver::LDLT: return "ldlt";
+    case LinearSolver::CG: return "cg";
+    case LinearSolver::CGIncompleteCholesky: return "cg_ichol";
+  }
+  return "?";
+}
+
+LoadNetwork load_network(std::int64_t n,
+                         const std::vector<std::pair<std::int32_t, std::int32_t>>& pairs,
+                         const std::vector<std::uint8_t>& wall_touch,
+                         const std::vector<char>& excluded) {
+  LoadNetwork net;
+  std::vector<char> active(static_cast<std::size_t>(n), 1);
+  for (std::size_t i = 0; i < excluded.size(); ++i)
+    if (excluded[i]) active[i] = 0, ++net.removed_unstable;
+  // A particle with one contact cannot be in equilibrium under a non-zero force: it carries
+  // none, and its free rolling about that contact would make K indefinite (geometric term).
+  for (bool changed = true; changed;) {
+    changed = false;
+    std::vector<int> z(static_cast<std::size_t>(n), 0);
+    for (std::int64_t i = 0; i < n; ++i) z[i] = std::popcount(static_cast<unsigned>(wall_touch[i]));
+    for (auto [i, j] : pairs)
+      if (active[i] && active[j]) ++z[i], ++z[j];
+    for (std::int64_t i = 0; i < n; ++i)
+      if (active[i] && z[i] < 2) active[i] = 0, changed = true, ++net.removed_few_contacts;
+  }
+  // Clusters (union-find over contacts of active particles). Wall forces push inwards along
+  // the axes, so they balance only on a cluster touching both walls of an axis; an isolated
+  // cluster of repulsive contacts holds no force at all (virial).
+  std::vector<std::int32_t> root(static_cast<std::size_t>(n));
+  std::iota(root.begin(), root.end(), 0);
+  auto find = [&](std::int32_t a) {
+    while (root[a] != a) a = root[a] = root[root[a]];
+    return a;
+  };
+  for (auto [i, j] : pairs)
+    if (active[i] && active[j]) root[find(i)] = find(j);
+  std::vector<std::uint8_t> touch(static_cast<std::size_t>(n), 0);
+  std::vector<std::int64_t> members(static_cast<std::size_t>(n), 0);
+  for (std::int32_t i = 0; i < n; ++i)
+    if (active[i]) touch[find(i)] |= wall_touch[i], ++members[find(i)];
+  auto spans = [](std::uint8_t m) { return (m & 3) == 3 || (m & 12) == 12 || (m & 48) == 48; };
+  for (std::int32_t i = 0; i < n; ++i)
+    if (active[i] && find(i) == i && !spans(touch[i]))
+      ++net.clusters_removed, net.removed_in_clusters += members[i];
+  net.index.assign(static_cast<std::size_t>(n), -1);
+  for (std::int32_t i = 0; i < n; ++i)
+    if (active[i] && spans(touch[find(i)])) net.index[i] = static_cast<std::int32_t>(net.kept++);
+  return net;
+}
+
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+using Mat12 = Eigen::Matrix<double, 12, 12>;
+using SpMat = Eigen::SparseMatrix<double>;
+using Vec = Eigen::VectorXd;
+
+struct PairContact {
+  std::int32_t i, j;
+  Vec3 n, l;  // unit normal from i to j; branch x_j - x_i, m
+  double d, fn, kn, kt, ci, cj;  // m, N, N/m, N/m, lever arms m
+};
+struct WallContact {
+  std::int32_t i;
+  int wall;
+  double fn, kw, gap;  // N, N/m, centre-to-wall distance m
+};
+
+// Contacts with positive overlap at the current positions and their tangent stiffness.
+void gather_contacts(const Scene& s, bool tangential, std::vector<PairContact>& pairs,
+                     std::vector<WallContact>& walls) {
+  const ParticleStore& ps = s.ps;
+  for (std::int64_t p = 0; p < s.list.size(); ++p) {
+    const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
+    const Vec3 l(ps.x[j] - ps.x[i], ps.y[j] - ps.y[i], ps.z[j] - ps.z[i]);
+    const double d = l.norm(), ov = ps.radius[i] + ps.radius[j] - d;
+    if (ov <= 0.0) continue;
+    const double reff = effective_radius(ps.radius[i], ps.radius[j]);
+    pairs.push_back({i, j, l / d, l, d, hertz_normal_force(s.material, reff, ov),
+                     hertz_normal_stiffness(s.material, reff, ov),
+                     tangential ? mindlin_tangential_stiffness(s.material, reff, ov) : 0.0,
+                     ps.radius[i] - 0.5 * ov, ps.radius[j] - 0.5 * ov});
+  }
+  for (std::size_t c = 0; c < s.wall_cand.size(); ++c) {
+    const std::int32_t i = s.wall_cand[c];
+    for (int w = 0; w < 6; ++w) {
+      const double gap = s.wall_gap[6 * c + w], ov = ps.radius[i] - gap;
+      if (ov > 0.0)
+        walls.push_back({i, w, hertz_normal_force(s.material, ps.radius[i], ov),
+                         hertz_normal_stiffness(s.material, ps.radius[i], ov), gap});
+    }
+  }
+}
+
+Eigen::Matrix3d cross_matrix(const Vec3& v) {  // cross_matrix(v) a = v x a
+  Eigen::Matrix3d m;
+  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return m;
+}
+
+// The generalised displacements of one pair, q = (u_i, theta_i, u_j, theta_j), give
+//   normal N q = n . du,  tangential T q = P du + n x (c_i theta_i + c_j theta_j),  Q q = P du
+// with du = u_j - u_i, P = I - n n^T (the kernel's relative contact-point displacement), and
+//   K_c = kn N^T N + kt T^T T - (fn / d) Q^T Q,
+// the Hessian of the contact's energy: the last term is the normal force turning with the
+// branch, which softens under compression.
+Mat12 pair_stiffness(const PairContact& c) {
+  const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - c.n * c.n.transpose();
+  const Eigen::Matrix3d X = cross_matrix(c.n);
+  Eigen::Matrix<double, 1, 12> N;
+  Eigen::Matrix<double, 3, 12> T, Q;
+  N << -c.n.transpose(), Eigen::RowVector3d::Zero(), c.n.transpose(), Eigen::RowVector3d::Zero();
+  T << -P, c.ci * X, P, c.cj * X;
+  Q << -P, Eigen::Matrix3d::Zero(), P, Eigen::Matrix3d::Zero();
+  return c.kn * N.transpose() * N + c.kt * T.transpose() * T - (c.fn / c.d) * Q.transpose() * Q;
+}
+
+// Kept particles unstable on their own, neighbours held fixed: their 6 x 6 block scaled by its
+// diagonal has an eigenvalue below -eps (the geometric term outweighs the springs, as for a
+// sphere between a flat frictionless wall and one sphere, or between two spheres at an angle).
+// In equilibrium such a particle holds only a vanishing force.
+std::vector<std::int32_t> unstable_particles(const std::vector<PairContact>& pairs,
+                                             const std::vector<WallContact>& walls,
+                                             const std::vector<std::int32_t>& idx, double eps) {
+  std::vector<Eigen::Matrix<double, 6, 6>> block(idx.size(), Eigen::Matrix<double, 6, 6>::Zero());
+  for (const auto& c : pairs) {
+    if (idx[c.i] < 0 || idx[c.j] < 0) continue;
+    const Mat12 K = pair_stiffness(c);
+    block[c.i] += K.topLeftCorner<6, 6>();
+    block[c.j] += K.bottomRightCorner<6, 6>();
+  }
+  for (const auto& c : walls)
+    if (idx[c.i] >= 0) block[c.i](c.wall / 2, c.wall / 2) += c.kw;
+  std::vector<std::int32_t> out;
+  for (std::size_t i = 0; i < idx.size(); ++i) {
+    if (idx[i] < 0) continue;
+    Eigen::Matrix<double, 6, 1> sc;
+    for (int a = 0; a < 6; ++a)
+      sc[a] = block[i](a, a) != 0.0 ? 1.0 / std::sqrt(std::fabs(block[i](a, a))) : 1.0;
+    const Eigen::Matrix<double, 6, 6> B = sc.asDiagonal() * block[i] * sc.asDiagonal();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(B, Eigen::EigenvaluesOnly);
+    if (es.eigenvalues()[0] < -eps) out.push_back(static_cast<std::int32_t>(i));
+  }
+  return out;
+}
+
+const char* wall_name(int w) {
+  static const char* names[6] = {"x_lo", "x_hi", "y_lo", "y_hi", "z_lo", "z_hi"};
+  return names[w];
+}
+double outward(int w) { return w % 2 == 0 ? -1.0 : 1.0; }  // d(edge length) / d(wall position)
+
+std::string fmt(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+
+// What one solve needs that does not depend on which particles are kept.
+struct ProbeInput {
+  const Scene& s;
+  const ProbeSettings& p;
+  const LinearProbeOptions& o;
+  std::vector<PairContact> pairs;
+  std::vector<WallContact> walls;
+  std::array<double, 3> L{};  // m, box edges
+};
+
+struct Solution {
+  ProbeResult probe;
+  std::int64_t dofs = 0, dofs_pinned = 0, negative_pivots = -1;
+  long iterations = 0;
+  double residual = 0.0;
+  std::vector<std::int32_t> at_negative_pivots;  // particles (store index), LDLT
+  bool wall_at_negative_pivot = false;
+};
+
+// Assembles K u = f on the kept particles and the lateral walls, solves it and measures the
+// probe's strains and stresses with triaxial_probe()'s definitions.
+Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::int64_t kept) {
+  const Scene& s = in.s;
+  const ProbeSettings& p = in.p;
+  const LinearProbeOptions& o = in.o;
+  const auto& L = in.L;
+  Solution sol;
+  // Full DOF numbering: 6 per kept particle (u, theta), then the four lateral walls.
+  const std::int64_t np = 6 * kept, nfull = np + 4;
+  // Axial walls prescribed: the lower moves up, the upper down, d_eps1 = shear_strain.
+  std::array<double, 6> dw{};
+  dw[4] = 0.5 * p.shear_strain * L[2];
+  dw[5] = -0.5 * p.shear_strain * L[2];
+  std::vector<Eigen::Triplet<double>> trip;
+  trip.reserve(in.pairs.size() * 144 + in.walls.size() * 4 + 16);
+  Vec f = Vec::Zero(nfull);
+  for (const auto& c : in.pairs) {
+    if (idx[c.i] < 0 || idx[c.j] < 0) continue;
+    const Mat12 K = pair_stiffness(c);
+    const int base[2] = {6 * idx[c.i], 6 * idx[c.j]};
+    for (int a = 0; a < 12; ++a)
+      for (int b = 0; b < 12; ++b)
+        if (K(a, b) != 0.0) trip.emplace_back(base[a / 6] + a % 6, base[b / 6] + b % 6, K(a, b));
+  }
+  // Wall springs: the overlap is r - s (x_a - w), so K = kw [1 -1; -1 1] on (u_a, w).
+  for (const auto& c : in.walls) {
+    if (idx[c.i] < 0) continue;
+    const int u = 6 * idx[c.i] + c.wall / 2;
+    trip.emplace_back(u, u, c.kw);
+    if (c.wall < 4) {
+      const int w = static_cast<int>(np) + c.wall;
+      trip.emplace_back(u, w, -c.kw);
+      trip.emplace_back(w, u, -c.kw);
+      trip.emplace_back(w, w, c.kw);
+    } else {
+      f[u] += c.kw * dw[c.wall];
+    }
+  }
+  // Lateral walls at constant stress over the current area: the load potential sigma0 V,
+  // V = Lx Ly Lz, with d2V / dw_a dw_b = s_a s_b L_c for walls of different axes a, b, c.
+  for (int a = 0; a < 4; ++a)
+    for (int b = 0; b < 6; ++b) {
+      if (a / 2 == b / 2) continue;
+      const double h = p.confining_stress * outward(a) * outward(b) * L[3 - a / 2 - b / 2];
+      if (b < 4) trip.emplace_back(static_cast<int>(np) + a, static_cast<int>(np) + b, h);
+      else f[np + a] -= h * dw[b];
+    }
+
+  // Particle DOFs with no stiffness at all decouple and carry nothing: fixed at zero.
+  Vec diag = Vec::Zero(nfull);
+  for (const auto& t : trip)
+    if (t.row() == t.col()) diag[t.row()] += t.value();
+  for (int w = 0; w < 4; ++w)
+    if (diag[np + w] <= 0.0)
+      throw std::runtime_error(std::string("linear probe: lateral wall ") + wall_name(w) +
+                               " touches no load-bearing particle: it cannot hold the confining "
+                               "stress (a mechanism)");
+  std::vector<int> red(static_cast<std::size_t>(nfull), -1);
+  int m = 0;
+  for (std::int64_t k = 0; k < nfull; ++k)
+    if (diag[k] != 0.0) red[k] = m++;
+    else ++sol.dofs_pinned;
+  sol.dofs = m;
+  // Jacobi scaling S = diag(K)^-1/2 makes the units of forces and torques comparable.
+  Vec scale(m), b(m);
+  for (std::int64_t k = 0; k < nfull; ++k)
+    if (red[k] >= 0) scale[red[k]] = 1.0 / std::sqrt(std::fabs(diag[k])), b[red[k]] = f[k];
+  b = b.cwiseProduct(scale);
+  SpMat A(m, m);
+  {
+    std::vector<Eigen::Triplet<double>> scaled;
+    scaled.reserve(trip.size());
+    for (const auto& t : trip) {
+      const int r = red[t.row()], c = red[t.col()];
+      if (r >= 0 && c >= 0) scaled.emplace_back(r, c, t.value() * scale[r] * scale[c]);
+    }
+    std::vector<Eigen::Triplet<double>>().swap(trip);
+    A.setFromTriplets(scaled.begin(), scaled.end());
+  }
+  SpMat I(m, m);
+  I.setIdentity();
+  const SpMat A_reg = A + o.regularisation * I;
+
+  const double bnorm = b.norm();
+  Vec y = Vec::Zero(m);
+  if (o.solver == LinearSolver::LDLT) {
+    Eigen::SimplicialLDLT<SpMat, Eigen::Lower, Eigen::AMDOrdering<int>> ldlt(A_reg);
+    if (ldlt.info() != Eigen::Success)
+      throw std::runtime_error("linear probe: LDLT factorisation failed (zero pivot)");
+    // Inertia: each negative pivot is an unstable direction; note where it sits.
+    const auto& D = ldlt.vectorD();
+    sol.negative_pivots = (D.array() < 0.0).count();
+    if (sol.negative_pivots > 0) {
+      std::vector<int> dof_of(static_cast<std::size_t>(m));
+      for (std::int64_t k = 0; k < nfull; ++k)
+        if (red[k] >= 0) dof_of[red[k]] = static_cast<int>(k);
+      std::vector<std::int32_t> particle_of(static_cast<std::size_t>(kept));
+      for (std::size_t i = 0; i < idx.size(); ++i)
+        if (idx[i] >= 0) particle_of[idx[i]] = static_cast<std::int32_t>(i);
+      const auto& perm = ldlt.permutationPinv().indices();  // factor position -> row
+      for (int k = 0; k < m; ++k) {
+        if (D[k] >= 0.0) continue;
+        const int dof = dof_of[perm[k]];
+        if (dof >= np) sol.wall_at_negative_pivot = true;
+        else sol.at_negative_pivots.push_back(particle_of[dof / 6]);
+      }
+    }
+    // Refinement against the unregularised matrix: each step shrinks the regularisation's bias
+    // on a mode of stiffness lambda by eps / (lambda + eps); zero modes are never excited.
+    Vec r = b;
+    double prev = bnorm;
+    for (int it = 0; it < 100; ++it) {
+      y += ldlt.solve(r);
+      r = b - A * y;
+      ++sol.iterations;
+      const double rn = r.norm();
+      if (rn <= o.tolerance * bnorm || rn > 0.9 * prev) break;
+      prev = rn;
+    }
+  } else {
+    auto run_cg = [&](auto& cg) {
+      cg.setTolerance(o.tolerance);
+      cg.setMaxIterations(std::max(1000, 10 * m));
+      y = cg.solve(b);
+      sol.iterations = cg.iterations();
+    };
+    if (o.solver == LinearSolver::CG) {
+      Eigen::ConjugateGradient<SpMat, Eigen::Lower | Eigen::Upper> cg(A);
+      run_cg(cg);
+    } else {
+      Eigen::ConjugateGradient<SpMat, Eigen::Lower | Eigen::Upper,
+                               Eigen::IncompleteCholesky<double, Eigen::Lower, Eigen::AMDOrdering<int>>>
+          cg;
+      cg.compute(A);
+      cg.preconditioner().compute(A_reg);  // the zero modes leave A itself only semi-definite
+      run_cg(cg);
+    }
+  }
+  const Vec r = b - A * y;
+  sol.residual = bnorm > 0 ? r.norm() / bnorm : 0.0;
+  if (!(sol.residual <= std::max(1e-6, 10.0 * o.tolerance))) {
+    Eigen::Index worst = 0;
+    r.cwiseAbs().maxCoeff(&worst);
+    std::string where;
+    for (std::int64_t k = 0; k < nfull; ++k)
+      if (red[k] == worst) {
+        if (k >= np) where = std::string("wall ") + wall_name(static_cast<int>(k - np));
+        for (std::size_t i = 0; i < idx.size() && where.empty(); ++i)
+          if (idx[i] == k / 6) where = "particle " + std::to_string(s.ps.id[i]);
+      }
+    throw std::runtime_error("linear probe: the stiffness matrix is singular under the probe's "
+                             "load (a mechanism): scaled residual " + fmt(sol.residual) +
+                             " after " + std::to_string(sol.iterations) + " " +
+                             solver_name(o.solver) + " iterations, largest at " + where);
+  }
+
+  // Physical displacements, then strains and stresses as triaxial_probe() measures them.
+  Vec u = Vec::Zero(nfull);
+  for (std::int64_t k = 0; k < nfull; ++k)
+    if (red[k] >= 0) u[k] = y[red[k]] * scale[red[k]];
+  for (int w = 0; w < 4; ++w) dw[w] = u[np + w];
+  auto trans = [&](std::int32_t i) { return Vec3(u.segment<3>(6 * idx[i])); };
+  auto rot = [&](std::int32_t i) { return Vec3(u.segment<3>(6 * idx[i] + 3)); };
+  std::array<double, 3> dL{}, eps{};
+  for (int a = 0; a < 3; ++a) dL[a] = dw[2 * a + 1] - dw[2 * a], eps[a] = -dL[a] / L[a];
+  // Axial wall stress: force over current area, d(F / A) = dF / A - F dA / A^2.
+  const auto F0 = wall_forces_total(s);
+  std::array<double, 6> dF{};
+  double lw_walls = 0.0;  // increment of the walls' terms (fn x gap) of the Love-Weber zz sum
+  for (const auto& c : in.walls) {
+    if (idx[c.i] < 0) continue;
+    const int a = c.wall / 2;
+    const double dgap = -outward(c.wall) * (u[6 * idx[c.i] + a] - dw[c.wall]);
+    dF[c.wall] -= c.kw * dgap;
+    if (a == 2) lw_walls += -c.kw * dgap * c.gap + c.fn * dgap;
+  }
+  const double Az = L[0] * L[1], dAz = dL[0] * L[1] + L[0] * dL[1];
+  double dsig1 = 0.0;
+  for (int w = 4; w < 6; ++w) dsig1 += 0.5 * (dF[w] / Az - F0[w] * dAz / (Az * Az));
+  // Love-Weber zz: d[(1/V) sum f_j,z l_z], f_j = fn n - Ft the force on j (Ft starts at 0).
+  double lw_pairs = 0.0;
+  for (const auto& c : in.pairs) {
+    if (idx[c.i] < 0 || idx[c.j] < 0) continue;
+    const Vec3 du = trans(c.j) - trans(c.i), du_t = du - c.n * c.n.dot(du);
+    const Vec3 g = du_t + c.n.cross(c.ci * rot(c.i) + c.cj * rot(c.j));
+    const Vec3 df_i = c.kn * c.n.dot(du) * c.n - (c.fn / c.d) * du_t + c.kt * g;
+    lw_pairs += -df_i.z() * c.l.z() + c.fn * c.n.z() * du.z();
+  }
+  const double V = L[0] * L[1] * L[2], dV_over_V = -(eps[0] + eps[1] + eps[2]);
+  const double dlw = (lw_pairs + lw_walls) / V - love_weber_stress(s, true)[2][2] * dV_over_V;
+
+  ProbeResult& pr = sol.probe;
+  const double gamma = eps[2] - 0.5 * (eps[0] + eps[1]);
+  if (!(std::fabs(gamma) > 0.0) || !std::isfinite(gamma))
+    throw std::runtime_error("linear probe: the solved shear strain is " + fmt(gamma));
+  const double k = p.shear_strain / gamma;  // the response at gamma = shear_strain
+  pr.d_eps1 = k * eps[2], pr.d_eps2 = k * eps[0], pr.d_eps3 = k * eps[1];
+  pr.gamma = p.shear_strain;
+  pr.d_sigma1 = k * dsig1;
+  pr.G0 = dsig1 / (2.0 * gamma);
+  pr.G0_contact = dlw / (2.0 * gamma);
+  return sol;
+}
+
+}  // namespace
+
+LinearProbeResult linear_probe(Scene& s, const ProbeSettings& p, const LinearProbeOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (!s.has_walls || s.domain.periodic[0] || s.domain.periodic[1] || s.domain.periodic[2])
+    throw std::runtime_error("linear probe: needs six walls (sample.boundary = \"walls\")");
+  if (s.needs_rebuild()) s.rebuild();
+  s.compute_forces();  // fresh overlaps and wall gaps at the prepared positions
+  ProbeInput in{s, p, o, {}, {}, {s.walls.length(0), s.walls.length(1), s.walls.length(2)}};
+  // Sliding with zero friction is a frictionless probe; with mu > 0 no contact slides at first
+  // order (|Ft| = O(strain) < mu Fn), so the elastic limit is the no-slip model.
+  gather_contacts(s, !(p.sliding && p.friction == 0.0), in.pairs, in.walls);
+  const std::int64_t n = s.ps.n;
+  std::vector<std::pair<std::int32_t, std::int32_t>> ij;
+  for (const auto& c : in.pairs) ij.emplace_back(c.i, c.j);
+  std::vector<std::uint8_t> touch(static_cast<std::size_t>(n), 0);
+  for (const auto& c : in.walls) touch[c.i] |= static_cast<std::uint8_t>(1u << c.wall);
+
+  // The network that carries load: the contact-graph rules, then recursively without the
+  // particles unstable on their own.
+  std::vector<char> excluded(static_cast<std::size_t>(n), 0);
+  auto network = [&] {
+    for (;;) {
+      LoadNetwork net = load_network(n, ij, touch, excluded);
+      const auto bad = unstable_particles(in.pairs, in.walls, net.index, o.regularisation);
+      if (bad.empty()) return net;
+      for (std::int32_t i : bad) excluded[i] = 1;
+    }
+  };
+  LinearProbeResult res;
+  res.solver = o.solver;
+  res.network = network();
+  for (int w = 4; w < 6; ++w) {
+    bool loaded = false;
+    for (const auto& c : in.walls) loaded |= c.wall == w && res.network.index[c.i] >= 0;
+    if (!loaded)
+      throw std::runtime_error(std::string("linear probe: axial wall ") + wall_name(w) +
+                               " touches no load-bearing particle: the probe has no load path");
+  }
+  Solution sol = solve(in, res.network.index, res.network.kept);
+  // Collective unstable modes (negative pivots) left: remove the particles where they sit
+  // and solve again. Harmless when G0 does not notice; otherwise the probe's load drives an
+  // instability and the prepared sample is no stable equilibrium to probe.
+  const double G0_first = sol.probe.G0;
+  std::int64_t rounds = 0;
+  while (sol.negative_pivots > 0) {
+    if (sol.wall_at_negative_pivot || sol.at_negative_pivots.empty() || ++rounds > 10)
+      throw std::runtime_error("linear probe: the prepared sample is not a stable equilibrium (" +
+                               std::to_string(sol.negative_pivots) +
+                               " negative pivots of the stiffness matrix that removing loose "
+                               "particles does not cure); prepare it tighter");
+    for (std::int32_t i : sol.at_negative_pivots) excluded[i] = 1;
+    res.network = network();
+    sol = solve(in, res.network.index, res.network.kept);
+  }
+  // What the unstable particles held, against the mean contact force.
+  double sum = 0.0, held = 0.0;
+  std::vector<double> fmax(static_cast<std::size_t>(n), 0.0);
+  for (const auto& c : in.pairs) {
+    sum += c.fn;
+    fmax[c.i] = std::max(fmax[c.i], c.fn), fmax[c.j] = std::max(fmax[c.j], c.fn);
+  }
+  for (const auto& c : in.walls) sum += c.fn, fmax[c.i] = std::max(fmax[c.i], c.fn);
+  for (std::int64_t i = 0; i < n; ++i)
+    if (excluded[i]) held = std::max(held, fmax[i]);
+  res.unstable_force_ratio = held / (sum / static_cast<double>(in.pairs.size() + in.walls.size()));
+  res.unstable_change = std::fabs(sol.probe.G0 / G0_first - 1.0);
+  if (!(res.unstable_force_ratio <= o.max_unstable_force_ratio))
+    throw std::runtime_error("linear probe: the prepared sample is not a stable equilibrium under "
+                             "the probe's load: a particle that is unstable on its own holds " +
+                             fmt(res.unstable_force_ratio) + " x the mean contact force (limit " +
+                             fmt(o.max_unstable_force_ratio) + "); prepare it tighter");
+  if (!(res.unstable_change <= o.max_unstable_change))
+    throw std::runtime_error("linear probe: the prepared sample is not a stable equilibrium under "
+                             "the probe's load: removing the particles at negative pivots of the "
+                             "stiffness matrix changes G0 by " + fmt(res.unstable_change) +
+                             " (limit " + fmt(o.max_unstable_change) + "); prepare it tighter");
+  res.probe = sol.probe;
+  res.dofs = sol.dofs;
+  res.dofs_pinned = sol.dofs_pinned;
+  res.negative_pivots = sol.negative_pivots;
+  res.unstable_rounds = rounds;
+  res.iterations = sol.iterations;
+  res.residual = sol.residual;
+  ProbeResult& pr = res.probe;
+  pr.strain_rate = 0.0;  // static
+  pr.max_kinetic_ratio = 0.0;
+  pr.max_unbalanced_ratio = unbalanced_ratio(s);  // of the state the response is taken about
+  pr.quasi_static = true;
+  pr.timing.name = "probe";
+  pr.timing.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return res;
+}
+
+bool LinearProbeStage::step(Scene& s, History&, Progress& pr) {
+  pr.update("probe", s.step_count, 0.0, 0.0, 0.0);
+  res_ = linear_probe(s, p_, o_);
+  return true;
+}
+
+nlohmann::json linear_probe_summary(const LinearProbeResult& r) {
+  nlohmann::json j;
+  j["linear_solver"] = solver_name(r.solver);
+  j["linear_dofs"] = r.dofs;
+  j["linear_dofs_pinned"] = r.dofs_pinned;
+  j["linear_particles_kept"] = r.network.kept;
+  j["linear_particles_removed"] =
+      r.network.removed_few_contacts + r.network.removed_in_clusters + r.network.removed_unstable;
+  j["linear_particles_unstable"] = r.network.removed_unstable;
+  j["linear_clusters_removed"] = r.network.clusters_removed;
+  j["linear_unstable_rounds"] = r.unstable_rounds;
+  j["linear_unstable_change"] = r.unstable_change;
+  j["linear_iterations"] = r.iterations;
+  j["linear_residual"] = r.residual;
+  return j;
+}
+
+}  // namespace tamp
