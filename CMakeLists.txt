@@ -25,6 +25,9 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 
 add_compile_options(-Wall -Wextra)
+# No FMA contraction: the SIMD kernels then give bit-identical results to the scalar ones on
+# every ISA, and results do not change between a portable and a -march=native build.
+add_compile_options(-ffp-contract=off)
 if(TAMP_NATIVE)
   add_compile_options(-march=native)
 endif()
@@ -42,6 +45,14 @@ endif()
 
 # kernels: pure loops over the structure of arrays.
 add_library(tamp_kernels STATIC kernels/pair_list.cpp)
+if(NOT TAMP_OFFLOAD)
+  # One translation unit per ISA, each compiled for it; simd_dispatch.cpp picks one at run time,
+  # so the default build runs on any x86-64 and still uses AVX2 / AVX-512 where present.
+  target_sources(tamp_kernels PRIVATE kernels/simd_dispatch.cpp kernels/simd_sse2.cpp
+                 kernels/simd_avx2.cpp kernels/simd_avx512f.cpp)
+  set_source_files_properties(kernels/simd_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
+  set_source_files_properties(kernels/simd_avx512f.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
+endif()
 target_include_directories(tamp_kernels PUBLIC ${CMAKE_SOURCE_DIR})
 # xsimd is header-only; Debian's xsimd target also drags in an optional xtl link we do not use.
 get_target_property(TAMP_XSIMD_INCLUDE xsimd INTERFACE_INCLUDE_DIRECTORIES)
@@ -49,8 +60,11 @@ target_include_directories(tamp_kernels SYSTEM PUBLIC ${TAMP_XSIMD_INCLUDE})
 target_link_libraries(tamp_kernels PUBLIC OpenMP::OpenMP_CXX)
 if(TAMP_OFFLOAD)
   target_compile_definitions(tamp_kernels PUBLIC TAMP_OFFLOAD=1)
-  target_compile_options(tamp_kernels PUBLIC -foffload=nvptx-none -fcf-protection=none -fno-stack-protector)
-  target_link_options(tamp_kernels PUBLIC -foffload=nvptx-none)
+  # sm_80 / PTX 7.0: the oldest target that current CUDA ptxas still accepts (gcc 12 defaults
+  # to sm_35); -lm links the device math library (sqrt, copysign in the kernels).
+  set(TAMP_OFFLOAD_FLAGS -foffload=nvptx-none "-foffload-options=nvptx-none=-misa=sm_80 -mptx=7.0 -lm")
+  target_compile_options(tamp_kernels PUBLIC ${TAMP_OFFLOAD_FLAGS} -fcf-protection=none -fno-stack-protector)
+  target_link_options(tamp_kernels PUBLIC -fopenmp ${TAMP_OFFLOAD_FLAGS} -no-pie)
 endif()
 
 # runtime: scene, protocols, measurements, configuration, I/O, analysis.
@@ -80,6 +94,11 @@ if(TAMP_TESTS)
   target_compile_definitions(tamp_tests PRIVATE TAMP_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                              TAMP_BINARY="$<TARGET_FILE:tamp>")
   add_dependencies(tamp_tests tamp)
+  # The offload build's executable for tests/test_offload.cpp (skipped when it is not there);
+  # `tools/setup.sh --offload` (and so .ci/run) builds it at this default place.
+  set(TAMP_OFFLOAD_BINARY "${CMAKE_SOURCE_DIR}/build-offload/tamp" CACHE FILEPATH
+      "tamp built with TAMP_OFFLOAD=ON, for the equivalence test")
+  target_compile_definitions(tamp_tests PRIVATE TAMP_OFFLOAD_BINARY="${TAMP_OFFLOAD_BINARY}")
   if(TAMP_MPI)
     target_compile_definitions(tamp_tests PRIVATE TAMP_MPIEXEC="${MPIEXEC_EXECUTABLE}")
   endif()

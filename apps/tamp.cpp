@@ -50,10 +50,12 @@ int bench_scene_main(const std::string& path, const tamp::BenchOptions& o, bool 
     j["wall_s"] = r.wall_s;
     j["mode"] = o.mode;
     j["threads"] = o.threads;
+    j["kernel"] = r.kernel;
     std::cout << j.dump() << std::endl;
   } else {
     std::cout << "n=" << r.n << " steps=" << r.steps << " dt=" << r.dt << " contacts=" << r.contacts
-              << " rebuilds=" << r.rebuilds << " wall_s=" << r.wall_s << "\n";
+              << " rebuilds=" << r.rebuilds << " wall_s=" << r.wall_s << " kernel=" << r.kernel
+              << "\n";
     std::printf("particle_steps_per_s=%.6g\n", r.particle_steps_per_s);
   }
   return 0;
@@ -125,6 +127,8 @@ int main(int argc, char** argv) {
   bench->add_option("--dt", bo.dt, "time step, s (default 0.2 x Rayleigh time of the smallest)");
   bench->add_flag("--json", bench_json, "print one JSON object");
   bench->add_flag("--single-grid", single_grid, "one cell grid sized by the largest sphere");
+  bench->add_option("--simd", bo.simd, "pair kernel: auto | off | sse2 | avx2 | avx512f")
+      ->capture_default_str();
 
   std::string run_config, run_out;
   std::vector<std::string> run_set;

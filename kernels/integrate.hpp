@@ -25,7 +25,11 @@ void integrate_kernel(ParticleStore& ps, double dt, double alpha) {
   const double *fx = ps.fx.data(), *fy = ps.fy.data(), *fz = ps.fz.data();
   const double *tx = ps.tx.data(), *ty = ps.ty.data(), *tz = ps.tz.data();
   const double *im = ps.inv_mass.data(), *ii = ps.inv_inertia.data();
-  TAMP_PARALLEL_FOR
+  [[maybe_unused]] const std::int64_t nr = Rotation ? n : 0;
+  TAMP_TARGET_FOR(map(to : fx[0:n], fy[0:n], fz[0:n], tx[0:nr], ty[0:nr], tz[0:nr], im[0:n],
+                      ii[0:nr])
+                  map(tofrom : x[0:n], y[0:n], z[0:n], vx[0:n], vy[0:n], vz[0:n], wx[0:nr],
+                      wy[0:nr], wz[0:nr]))
   for (std::int64_t i = 0; i < n; ++i) {
     const double a = im[i] * dt;
     if constexpr (Damped) {
@@ -60,6 +64,26 @@ template <bool Rotation>
 void integrate(ParticleStore& ps, double dt, double alpha) {
   if (alpha > 0.0) integrate_kernel<Rotation, true>(ps, dt, alpha);
   else integrate_kernel<Rotation, false>(ps, dt, alpha);
+}
+
+}  // namespace tamp
+
+namespace tamp {
+
+// Largest squared displacement since the reference positions (pair-list skin check). A max is
+// exact in any order, so the reduction is deterministic.
+inline double max_squared_displacement(const ParticleStore& ps, const double* x0,
+                                       const double* y0, const double* z0) {
+  const std::int64_t n = ps.n;
+  const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
+  double m = 0.0;
+  TAMP_TARGET_FOR_MAX(m, map(to : x[0:n], y[0:n], z[0:n], x0[0:n], y0[0:n], z0[0:n]))
+  for (std::int64_t i = 0; i < n; ++i) {
+    const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
+    const double d2 = dx * dx + dy * dy + dz * dz;
+    m = d2 > m ? d2 : m;
+  }
+  return m;
 }
 
 }  // namespace tamp

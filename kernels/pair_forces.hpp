@@ -54,10 +54,13 @@ struct MinImage {
         px(d.periodic[0]), py(d.periodic[1]), pz(d.periodic[2]) {}
 };
 
-// Computes every pair's force and, for Mindlin models, advances its tangential spring.
+// Computes the force of pairs [p_begin, p_end) and, for Mindlin models, advances their
+// tangential springs. The scalar reference; pair_forces_simd.hpp does the same arithmetic in
+// the same order over SIMD lanes.
 template <class Model, bool Viscous = false>
-void pair_forces(const PairList& list, const ParticleStore& ps, const Domain& domain,
-                 const HertzMaterial& mat, double dt, PairState& st) {
+void pair_forces_range(std::int64_t p_begin, std::int64_t p_end, const PairList& list,
+                       const ParticleStore& ps, const Domain& domain, const HertzMaterial& mat,
+                       double dt, PairState& st) {
   const std::int64_t np = list.size();
   const std::int32_t* pi = list.pair_i.data();
   const std::int32_t* pj = list.pair_j.data();
@@ -73,9 +76,18 @@ void pair_forces(const PairList& list, const ParticleStore& ps, const Domain& do
   const double cn = mat.normal_prefactor(), ct = mat.tangential_prefactor();
   const double two_estar = 2.0 * mat.effective_modulus(), mu = mat.friction;
   const double beta_n = mat.normal_damping, beta_t = mat.tangential_damping;
+  const std::int64_t n = ps.n;
+  [[maybe_unused]] const std::int64_t nv = (Model::tangential || Viscous) ? n : 0;  // velocities read
+  [[maybe_unused]] const std::int64_t nw = Model::tangential ? n : 0;               // angular velocities read
+  [[maybe_unused]] const std::int64_t nm = Viscous ? n : 0;                         // inverse masses read
+  [[maybe_unused]] const std::int64_t nt = Model::tangential ? np : 0;              // tangential pair state
 
-  TAMP_PARALLEL_FOR
-  for (std::int64_t p = 0; p < np; ++p) {
+  TAMP_TARGET_FOR(map(to : pi[0:np], pj[0:np], x[0:n], y[0:n], z[0:n], r[0:n], vx[0:nv],
+                      vy[0:nv], vz[0:nv], wx[0:nw], wy[0:nw], wz[0:nw], im[0:nm])
+                  map(tofrom : fx[0:np], fy[0:np], fz[0:np], fn_out[0:np], tix[0:nt],
+                      tiy[0:nt], tiz[0:nt], tjx[0:nt], tjy[0:nt], tjz[0:nt], sx[0:nt],
+                      sy[0:nt], sz[0:nt]))
+  for (std::int64_t p = p_begin; p < p_end; ++p) {
     const std::int32_t i = pi[p], j = pj[p];
     double dx = min_image(x[j] - x[i], box.lx, box.px);
     double dy = min_image(y[j] - y[i], box.ly, box.py);
@@ -172,6 +184,12 @@ void pair_forces(const PairList& list, const ParticleStore& ps, const Domain& do
   }
 }
 
+template <class Model, bool Viscous = false>
+void pair_forces(const PairList& list, const ParticleStore& ps, const Domain& domain,
+                 const HertzMaterial& mat, double dt, PairState& st) {
+  pair_forces_range<Model, Viscous>(0, list.size(), list, ps, domain, mat, dt, st);
+}
+
 // Sums pair forces into particle forces: rows (first member, +) then the transposed list
 // (second member, -), in a fixed order per particle. Overwrites the particle force arrays.
 template <bool Torques>
@@ -185,7 +203,10 @@ void gather_forces(const PairList& list, const PairState& st, ParticleStore& ps)
   const double *tjx = st.tjx.data(), *tjy = st.tjy.data(), *tjz = st.tjz.data();
   double *Fx = ps.fx.data(), *Fy = ps.fy.data(), *Fz = ps.fz.data();
   double *Tx = ps.tx.data(), *Ty = ps.ty.data(), *Tz = ps.tz.data();
-  TAMP_PARALLEL_FOR
+  [[maybe_unused]] const std::int64_t np = list.size(), nt = Torques ? np : 0, na = Torques ? n : 0;
+  TAMP_TARGET_FOR(map(to : rs[0:n + 1], ts[0:n + 1], tp[0:np], fx[0:np], fy[0:np], fz[0:np],
+                      tix[0:nt], tiy[0:nt], tiz[0:nt], tjx[0:nt], tjy[0:nt], tjz[0:nt])
+                  map(tofrom : Fx[0:n], Fy[0:n], Fz[0:n], Tx[0:na], Ty[0:na], Tz[0:na]))
   for (std::int64_t a = 0; a < n; ++a) {
     double gx = 0, gy = 0, gz = 0, hx = 0, hy = 0, hz = 0;
     for (std::int64_t p = rs[a]; p < rs[a + 1]; ++p) {

@@ -8,14 +8,22 @@
 #include <cstdint>
 #include <vector>
 
+// TAMP_TARGET_FOR(clauses) marks a hot loop. With TAMP_OFFLOAD it is an OpenMP target region
+// whose map clauses name every array the loop touches: an array already resident on the device
+// (target enter data, see device.hpp) is not copied, one that is not is copied in and out, so
+// the loop is correct either way. Without offload it is a plain static-schedule host loop.
 #if defined(TAMP_OFFLOAD)
-#define TAMP_PRAGMA(x) _Pragma(#x)
-#define TAMP_PARALLEL_FOR TAMP_PRAGMA(omp target teams distribute parallel for)
+#define TAMP_PRAGMA(...) _Pragma(#__VA_ARGS__)
+#define TAMP_TARGET_FOR(...) TAMP_PRAGMA(omp target teams distribute parallel for __VA_ARGS__)
+#define TAMP_TARGET_FOR_MAX(var, ...) \
+  TAMP_PRAGMA(omp target teams distribute parallel for reduction(max : var) __VA_ARGS__)
 #elif defined(_OPENMP)
-#define TAMP_PRAGMA(x) _Pragma(#x)
-#define TAMP_PARALLEL_FOR TAMP_PRAGMA(omp parallel for schedule(static))
+#define TAMP_PRAGMA(...) _Pragma(#__VA_ARGS__)
+#define TAMP_TARGET_FOR(...) TAMP_PRAGMA(omp parallel for schedule(static))
+#define TAMP_TARGET_FOR_MAX(var, ...) TAMP_PRAGMA(omp parallel for reduction(max : var))
 #else
-#define TAMP_PARALLEL_FOR
+#define TAMP_TARGET_FOR(...)
+#define TAMP_TARGET_FOR_MAX(var, ...)
 #endif
 
 #if defined(_OPENMP)

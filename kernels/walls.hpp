@@ -45,37 +45,49 @@ inline void wall_candidates(const ParticleStore& ps, const WallSet& w, double sk
 template <bool Viscous = false>
 void wall_forces(const AlignedVector<std::int32_t>& cand, const WallSet& w,
                  const HertzMaterial& mat, ParticleStore& ps, double* wall_fn, double* wall_gap) {
-  const std::int64_t nc = static_cast<std::int64_t>(cand.size());
+  const std::int64_t nc = static_cast<std::int64_t>(cand.size()), n = ps.n;
   const std::int32_t* c = cand.data();
-  double* pos[3] = {ps.x.data(), ps.y.data(), ps.z.data()};
-  double* vel[3] = {ps.vx.data(), ps.vy.data(), ps.vz.data()};
-  double* frc[3] = {ps.fx.data(), ps.fy.data(), ps.fz.data()};
+  const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
+  const double *vx = ps.vx.data(), *vy = ps.vy.data(), *vz = ps.vz.data();
+  double *fx = ps.fx.data(), *fy = ps.fy.data(), *fz = ps.fz.data();
   const double* r = ps.radius.data();
   const double* im = ps.inv_mass.data();
   const double cn = mat.normal_prefactor(), two_estar = 2.0 * mat.effective_modulus();
   const double beta = mat.normal_damping;
-  TAMP_PARALLEL_FOR
+  [[maybe_unused]] const std::int64_t nv = Viscous ? n : 0;
+  double wpos[6], wvel[6];  // plain copies: a target region maps them by value
+  for (int k = 0; k < 6; ++k) wpos[k] = w.position[k], wvel[k] = w.velocity[k];
+  TAMP_TARGET_FOR(map(to : c[0:nc], x[0:n], y[0:n], z[0:n], r[0:n], vx[0:nv], vy[0:nv],
+                      vz[0:nv], im[0:nv], wpos[0:6], wvel[0:6])
+                  map(tofrom : fx[0:n], fy[0:n], fz[0:n], wall_fn[0:6 * nc],
+                      wall_gap[0:6 * nc]))
   for (std::int64_t k = 0; k < nc; ++k) {
     const std::int32_t i = c[k];
+    const double pos[3] = {x[i], y[i], z[i]};
+    double f[3] = {0.0, 0.0, 0.0};
     for (int wk = 0; wk < 6; ++wk) {
       const int a = wk / 2;
       const double sign = (wk % 2 == 0) ? 1.0 : -1.0;  // inward normal
-      const double gap = sign * (pos[a][i] - w.position[wk]);
+      const double gap = sign * (pos[a] - wpos[wk]);
       const double overlap = r[i] - gap;
       double fe = 0.0;
       if (overlap > 0.0) {
         const double sq = std::sqrt(r[i] * overlap);
         fe = cn * sq * overlap;
-        double f = fe;
+        double fw = fe;
         if constexpr (Viscous) {
-          const double vn = sign * (vel[a][i] - w.velocity[wk]);  // > 0: moving away
-          f -= 2.0 * beta * std::sqrt(two_estar * sq / im[i]) * vn;
+          const double va = a == 0 ? vx[i] : (a == 1 ? vy[i] : vz[i]);
+          const double vn = sign * (va - wvel[wk]);  // > 0: moving away
+          fw -= 2.0 * beta * std::sqrt(two_estar * sq / im[i]) * vn;
         }
-        frc[a][i] += sign * f;
+        f[a] += sign * fw;
       }
       wall_fn[6 * k + wk] = fe;
       wall_gap[6 * k + wk] = gap;
     }
+    fx[i] += f[0];
+    fy[i] += f[1];
+    fz[i] += f[2];
   }
 }
 

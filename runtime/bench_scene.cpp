@@ -4,6 +4,8 @@
 #include <omp.h>
 #include <stdexcept>
 
+#include "kernels/pair_forces_simd.hpp"
+
 namespace tamp {
 
 Scene scene_from_packing(const Packing& p, ContactModel model, double skin) {
@@ -35,6 +37,12 @@ BenchResult run_bench_scene(const Packing& p, const BenchOptions& o) {
       o.mode == "frictionless" ? ContactModel::Frictionless : ContactModel::MindlinNoSlip;
   Scene s = scene_from_packing(p, model, skin);
   s.grid.multilevel = o.multilevel;
+  if (o.simd != "auto" && o.simd != "off" && o.simd != "sse2" && o.simd != "avx2" &&
+      o.simd != "avx512f")
+    throw std::runtime_error("--simd must be auto, off, sse2, avx2 or avx512f, got '" + o.simd +
+                             "'");
+  s.simd = o.simd != "off";
+  s.simd_isa = o.simd == "auto" || o.simd == "off" ? "" : o.simd;
   s.dt = o.dt > 0 ? o.dt : 0.2 * rayleigh_time(rmin, s.density, s.material.shear_modulus,
                                                s.material.poisson_ratio);
   s.rebuild();
@@ -44,11 +52,19 @@ BenchResult run_bench_scene(const Packing& p, const BenchOptions& o) {
   r.dt = s.dt;
   r.contacts = count_contacts(s);
   r.stress = love_weber_stress(s, false);
+  // Plain DEM reads nothing on the host between rebuilds: keep the arrays on the device.
+  s.device_attach();
   const auto t0 = std::chrono::steady_clock::now();
   for (long k = 0; k < o.steps; ++k) s.step();
   const auto t1 = std::chrono::steady_clock::now();
+  s.device_detach();
   r.wall_s = std::chrono::duration<double>(t1 - t0).count();
   r.steps = o.steps;
+#if defined(TAMP_OFFLOAD)
+  r.kernel = "offload";
+#else
+  r.kernel = s.simd ? simd_arch_name(s.simd_isa.c_str()) : "scalar";
+#endif
   r.rebuilds = s.rebuilds;
   r.particle_steps_per_s = r.wall_s > 0 ? static_cast<double>(r.n) * o.steps / r.wall_s : 0.0;
   return r;

@@ -14,6 +14,7 @@ struct BenchOptions {
   double dt = 0.0;                     // 0: 0.2 x Rayleigh time of the smallest sphere
   double skin_factor = 0.1;            // skin = factor x mean diameter (as the peer scripts)
   bool multilevel = true;
+  std::string simd = "auto";          // auto (best ISA) | off (scalar) | sse2 | avx2 | avx512f
 };
 
 struct BenchResult {
@@ -23,6 +24,7 @@ struct BenchResult {
   double dt = 0.0;
   long steps = 0, rebuilds = 0, n = 0;
   double wall_s = 0.0;
+  std::string kernel;  // the pair kernel that ran: scalar or the SIMD ISA
 };
 
 // The scene the paper's material gives a packing: G = 29 GPa, nu = 0.15, rho = 2650, periodic.

@@ -6,7 +6,9 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "kernels/device.hpp"
 #include "kernels/integrate.hpp"
+#include "kernels/pair_forces_simd.hpp"
 #include "kernels/parallel.hpp"
 #include "runtime/checkpoint.hpp"
 
@@ -126,12 +128,7 @@ void Scene::rebuild() {
 
 bool Scene::needs_rebuild() const {
   if (!built_ || x0_.size() != ps.x.size()) return true;
-  const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
-  const double *x0 = x0_.data(), *y0 = y0_.data(), *z0 = z0_.data();
-  const double d2 = block_max(ps.n, [&](std::int64_t i) {
-    const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
-    return dx * dx + dy * dy + dz * dz;
-  });
+  const double d2 = max_squared_displacement(ps, x0_.data(), y0_.data(), z0_.data());
   double wmax = 0.0;
   if (has_walls)
     for (int k = 0; k < 6; ++k)
@@ -139,7 +136,34 @@ bool Scene::needs_rebuild() const {
   return std::max(std::sqrt(d2), wmax) > 0.5 * skin;
 }
 
+template <class F>
+void Scene::for_each_device_array(F&& f) {
+  for (auto* a : ps.double_arrays()) f(*a);
+  f(list.row_start), f(list.pair_i), f(list.pair_j), f(list.trow_start), f(list.tpair);
+  for (auto* a : {&state.fx, &state.fy, &state.fz, &state.fn, &state.tix, &state.tiy,
+                  &state.tiz, &state.tjx, &state.tjy, &state.tjz, &state.sx, &state.sy,
+                  &state.sz})
+    f(*a);
+  f(wall_cand), f(x0_), f(y0_), f(z0_);
+}
+
+void Scene::device_attach() {
+  if (attached_) return;
+  if (!built_) rebuild();
+  for_each_device_array([](auto& a) { device_enter(a); });
+  attached_ = true;
+}
+
+void Scene::device_detach() {
+  if (!attached_) return;
+  for_each_device_array([](auto& a) { device_exit(a); });
+  attached_ = false;
+}
+
 void Scene::io(StateIO& a) {
+  // The host copies must be current: an attached scene is detached for the io and re-attached.
+  const bool reattach = attached_;
+  device_detach();
   a("ps.n", ps.n);
   // Names in the order of ParticleStore::double_arrays(); a new array must be named here.
   static const char* const names[] = {"x",  "y",  "z",  "vx", "vy", "vz",     "wx",       "wy",
@@ -202,23 +226,32 @@ void Scene::io(StateIO& a) {
   a("walls0.velocity", walls0_.velocity);
   a("built", built_);
   a("state_tangential", state_tangential_);
+  if (reattach) device_attach();
 }
+
+namespace {
+template <class M>
+void pair_forces_for(const Scene& s, bool viscous, PairState& st) {
+  if (viscous) {
+    pair_forces<M, true>(s.list, s.ps, s.domain, s.material, s.dt, st);
+    return;
+  }
+#if !defined(TAMP_OFFLOAD)
+  if (s.simd) {
+    pair_forces_fast<M>(s.list, s.ps, s.domain, s.material, s.dt, st, s.simd_isa.c_str());
+    return;
+  }
+#endif
+  pair_forces<M, false>(s.list, s.ps, s.domain, s.material, s.dt, st);
+}
+}  // namespace
 
 void Scene::compute_forces() {
   const bool visc = material.normal_damping > 0.0 || material.tangential_damping > 0.0;
   switch (model) {
-    case ContactModel::Frictionless:
-      if (visc) pair_forces<Frictionless, true>(list, ps, domain, material, dt, state);
-      else pair_forces<Frictionless, false>(list, ps, domain, material, dt, state);
-      break;
-    case ContactModel::MindlinSliding:
-      if (visc) pair_forces<MindlinSliding, true>(list, ps, domain, material, dt, state);
-      else pair_forces<MindlinSliding, false>(list, ps, domain, material, dt, state);
-      break;
-    case ContactModel::MindlinNoSlip:
-      if (visc) pair_forces<MindlinNoSlip, true>(list, ps, domain, material, dt, state);
-      else pair_forces<MindlinNoSlip, false>(list, ps, domain, material, dt, state);
-      break;
+    case ContactModel::Frictionless: pair_forces_for<Frictionless>(*this, visc, state); break;
+    case ContactModel::MindlinSliding: pair_forces_for<MindlinSliding>(*this, visc, state); break;
+    case ContactModel::MindlinNoSlip: pair_forces_for<MindlinNoSlip>(*this, visc, state); break;
   }
   if (tangential()) gather_forces<true>(list, state, ps);
   else gather_forces<false>(list, state, ps);
@@ -229,7 +262,12 @@ void Scene::compute_forces() {
 }
 
 void Scene::step() {
-  if (needs_rebuild()) rebuild();
+  if (needs_rebuild()) {
+    const bool was_attached = attached_;
+    device_detach();
+    rebuild();
+    if (was_attached) device_attach();
+  }
   compute_forces();
   if (rotation) integrate<true>(ps, dt, local_damping);
   else integrate<false>(ps, dt, local_damping);

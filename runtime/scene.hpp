@@ -40,6 +40,8 @@ struct Scene {
   double local_damping = 0.0;
   double skin = 0.0;        // m, pair-list skin
   GridOptions grid;
+  bool simd = true;        // SIMD pair kernel where built (bit-identical to the scalar one)
+  std::string simd_isa;    // "sse2" | "avx2" | "avx512f"; empty: the best this CPU has
   int reorder_every = 10;   // reorder the store in Morton order every this many rebuilds (0: never)
 
   PairList list;
@@ -60,6 +62,12 @@ struct Scene {
   // One time step: rebuild if needed, forces, integration, wall motion.
   void step();
   bool needs_rebuild() const;
+  // OpenMP offload: keep particle, pair and wall arrays resident on the device from attach to
+  // detach (rebuilds in between detach and re-attach around the host-side list build). Host
+  // code must not read or write the arrays while attached. No-ops on the host build.
+  void device_attach();
+  void device_detach();
+  bool device_attached() const { return attached_; }
 
   // Saves or loads every member, private ones included (the pair list and the reference
   // positions of the rebuild check): a loaded scene steps bitwise as the saved one would.
@@ -74,6 +82,9 @@ struct Scene {
   WallSet walls0_;
   bool built_ = false;
   bool state_tangential_ = false;
+  bool attached_ = false;
+  template <class F>
+  void for_each_device_array(F&& f);
 };
 
 // ---- Reductions (deterministic for any thread count) ----

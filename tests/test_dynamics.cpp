@@ -7,6 +7,7 @@
 #include <cstring>
 #include <map>
 
+#include "kernels/pair_forces_simd.hpp"
 #include "test_util.hpp"
 
 using namespace tamp;
@@ -220,6 +221,47 @@ TEST(Determinism, OneAndTwoThreadsBitwiseIdentical) {
   ASSERT_EQ(a.size(), b.size());
   EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0);
 }
+
+// The SIMD pair kernel (the widest ISA this CPU has) must reproduce the scalar kernel bit for
+// bit: same operations in the same order, no FMA contraction. Random overlapping spheres of size
+// ratio 9, spinning, with Coulomb sliding active, periodic and between walls.
+class SimdVsScalar
+    : public ::testing::TestWithParam<std::tuple<ContactModel, bool, const char*>> {};
+TEST_P(SimdVsScalar, BitwiseIdenticalStateAfterSteps) {
+  const auto [model, periodic, isa] = GetParam();
+  if (!simd_arch_available(isa)) GTEST_SKIP() << isa << " not available on this CPU";
+  auto run = [&, model = model, periodic = periodic, isa = isa](bool simd) {
+    Scene s = random_mixture(periodic, 5, model);
+    s.material.friction = 0.3;
+    s.simd = simd;
+    s.simd_isa = isa;
+    s.dt = 2e-8;
+    std::mt19937_64 g(3);
+    for (std::int64_t i = 0; i < s.ps.n; ++i) {
+      s.ps.vx[i] = 1e-3 * (static_cast<double>(g() >> 11) * 0x1p-53 - 0.5);
+      s.ps.wz[i] = 10.0 * (static_cast<double>(g() >> 11) * 0x1p-53 - 0.5);
+    }
+    for (int k = 0; k < 300; ++k) s.step();
+    std::vector<double> out;
+    for (auto* a : s.ps.double_arrays()) out.insert(out.end(), a->begin(), a->end());
+    for (auto* a : {&s.state.fn, &s.state.sx, &s.state.sy, &s.state.sz})
+      out.insert(out.end(), a->begin(), a->end());
+    return std::make_pair(out, count_contacts(s));
+  };
+  const auto [a, ca] = run(false);
+  const auto [b, cb] = run(true);
+  ASSERT_GT(ca, 300);  // overlapping: the contact branch of the kernel is exercised
+  EXPECT_EQ(ca, cb);
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0)
+      << "SIMD path: " << simd_arch_name(isa);
+}
+INSTANTIATE_TEST_SUITE_P(Models, SimdVsScalar,
+                         ::testing::Combine(::testing::Values(ContactModel::Frictionless,
+                                                              ContactModel::MindlinSliding,
+                                                              ContactModel::MindlinNoSlip),
+                                            ::testing::Bool(),
+                                            ::testing::Values("sse2", "avx2", "avx512f")));
 
 TEST(StabilityGuard, TimeStepAboveCriticalStopsTheRun) {
   Scene s = cluster(ContactModel::Frictionless);

@@ -1,0 +1,158 @@
+// The body of pair_forces_simd for one xsimd architecture; included by simd_<arch>.cpp only.
+// Lanes are pairs. Particle data are gathered lane by lane (hardware gathers with 32-bit
+// indices do not fit xsimd's batch types, and are no faster on the CPUs measured).
+#pragma once
+#include <cstdint>
+#include <utility>
+#include <xsimd/xsimd.hpp>
+
+#include "pair_forces.hpp"
+
+namespace tamp::simd_detail {
+
+template <class B, class F, std::size_t... L>
+inline B make_batch(F&& f, std::index_sequence<L...>) {
+  return B{f(L)...};
+}
+
+template <class Arch, class Model>
+std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
+                                const Domain& domain, const HertzMaterial& mat, double dt,
+                                PairState& st) {
+  using B = xsimd::batch<double, Arch>;
+  constexpr std::int64_t W = static_cast<std::int64_t>(B::size);
+  using Lanes = std::make_index_sequence<B::size>;
+  const std::int64_t np = list.size(), nb = np / W;
+  const std::int32_t* pi = list.pair_i.data();
+  const std::int32_t* pj = list.pair_j.data();
+  const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data(), *r = ps.radius.data();
+  const double *vx = ps.vx.data(), *vy = ps.vy.data(), *vz = ps.vz.data();
+  const double *wx = ps.wx.data(), *wy = ps.wy.data(), *wz = ps.wz.data();
+  double *fx = st.fx.data(), *fy = st.fy.data(), *fz = st.fz.data(), *fn_out = st.fn.data();
+  double *tix = st.tix.data(), *tiy = st.tiy.data(), *tiz = st.tiz.data();
+  double *tjx = st.tjx.data(), *tjy = st.tjy.data(), *tjz = st.tjz.data();
+  double *sx = st.sx.data(), *sy = st.sy.data(), *sz = st.sz.data();
+  const MinImage box(domain);
+  const B cn(mat.normal_prefactor()), ct(mat.tangential_prefactor()), mu(mat.friction);
+  const B zero(0.0), one(1.0), half(0.5), dtb(dt);
+  const B lx(box.lx), ly(box.ly), lz(box.lz);
+
+#pragma omp parallel for schedule(static)
+  for (std::int64_t b = 0; b < nb; ++b) {
+    const std::int64_t p = b * W;
+    const std::int32_t* I = pi + p;
+    const std::int32_t* J = pj + p;
+    // Relative position, min image exactly as min_image() does it.
+    B dx = make_batch<B>([&](std::size_t l) { return x[J[l]] - x[I[l]]; }, Lanes{});
+    B dy = make_batch<B>([&](std::size_t l) { return y[J[l]] - y[I[l]]; }, Lanes{});
+    B dz = make_batch<B>([&](std::size_t l) { return z[J[l]] - z[I[l]]; }, Lanes{});
+    if (box.px) dx = dx - lx * xsimd::floor(dx / lx + half);
+    if (box.py) dy = dy - ly * xsimd::floor(dy / ly + half);
+    if (box.pz) dz = dz - lz * xsimd::floor(dz / lz + half);
+    const B ri = make_batch<B>([&](std::size_t l) { return r[I[l]]; }, Lanes{});
+    const B rj = make_batch<B>([&](std::size_t l) { return r[J[l]]; }, Lanes{});
+    const B rsum = ri + rj;
+    const B d2 = dx * dx + dy * dy + dz * dz;
+    const auto touching = d2 < rsum * rsum;
+    if (xsimd::none(touching)) {  // skin pairs only: zero outputs, springs reset
+      zero.store_aligned(fx + p), zero.store_aligned(fy + p), zero.store_aligned(fz + p);
+      zero.store_aligned(fn_out + p);
+      if constexpr (Model::tangential)
+        for (double* a : {tix, tiy, tiz, tjx, tjy, tjz, sx, sy, sz}) zero.store_aligned(a + p);
+      continue;
+    }
+    // Lanes not touching compute garbage (sqrt of a negative overlap): masked at the stores.
+    const B d = xsimd::sqrt(d2), inv_d = one / d;
+    const B nx = dx * inv_d, ny = dy * inv_d, nz = dz * inv_d;
+    const B overlap = rsum - d;
+    const B reff = ri * rj / rsum;
+    const B sq = xsimd::sqrt(reff * overlap);
+    const B fe = cn * sq * overlap;
+    B Fx = -fe * nx, Fy = -fe * ny, Fz = -fe * nz;
+    if constexpr (Model::tangential) {
+      const B ci = ri - half * overlap, cj = rj - half * overlap;
+      auto gi = [&](const double* a) {
+        return make_batch<B>([&](std::size_t l) { return a[I[l]]; }, Lanes{});
+      };
+      auto gj = [&](const double* a) {
+        return make_batch<B>([&](std::size_t l) { return a[J[l]]; }, Lanes{});
+      };
+      const B wsx = ci * gi(wx) + cj * gj(wx), wsy = ci * gi(wy) + cj * gj(wy),
+              wsz = ci * gi(wz) + cj * gj(wz);
+      B ux = make_batch<B>([&](std::size_t l) { return vx[J[l]] - vx[I[l]]; }, Lanes{}) -
+             (wsy * nz - wsz * ny);
+      B uy = make_batch<B>([&](std::size_t l) { return vy[J[l]] - vy[I[l]]; }, Lanes{}) -
+             (wsz * nx - wsx * nz);
+      B uz = make_batch<B>([&](std::size_t l) { return vz[J[l]] - vz[I[l]]; }, Lanes{}) -
+             (wsx * ny - wsy * nx);
+      const B un = ux * nx + uy * ny + uz * nz;
+      ux = ux - un * nx;
+      uy = uy - un * ny;
+      uz = uz - un * nz;
+      B s_x = B::load_aligned(sx + p), s_y = B::load_aligned(sy + p),
+        s_z = B::load_aligned(sz + p);
+      const B old2 = s_x * s_x + s_y * s_y + s_z * s_z;
+      const B sn = s_x * nx + s_y * ny + s_z * nz;
+      s_x = s_x - sn * nx;
+      s_y = s_y - sn * ny;
+      s_z = s_z - sn * nz;
+      const B new2 = s_x * s_x + s_y * s_y + s_z * s_z;
+      const B scale = xsimd::select(new2 > zero, xsimd::sqrt(old2 / new2), one);
+      s_x = s_x * scale;
+      s_y = s_y * scale;
+      s_z = s_z * scale;
+      const B kt_dt = ct * sq * dtb;
+      s_x = s_x + kt_dt * ux;
+      s_y = s_y + kt_dt * uy;
+      s_z = s_z + kt_dt * uz;
+      if constexpr (Model::sliding) {
+        const B cap = mu * fe;
+        const B s2 = s_x * s_x + s_y * s_y + s_z * s_z;
+        const B cscale = xsimd::select(s2 > cap * cap, cap / xsimd::sqrt(s2), one);
+        s_x = s_x * cscale;
+        s_y = s_y * cscale;
+        s_z = s_z * cscale;
+      }
+      s_x = xsimd::select(touching, s_x, zero);
+      s_y = xsimd::select(touching, s_y, zero);
+      s_z = xsimd::select(touching, s_z, zero);
+      s_x.store_aligned(sx + p), s_y.store_aligned(sy + p), s_z.store_aligned(sz + p);
+      Fx = Fx + s_x;
+      Fy = Fy + s_y;
+      Fz = Fz + s_z;
+      const B qx = ny * s_z - nz * s_y, qy = nz * s_x - nx * s_z, qz = nx * s_y - ny * s_x;
+      xsimd::select(touching, ci * qx, zero).store_aligned(tix + p);
+      xsimd::select(touching, ci * qy, zero).store_aligned(tiy + p);
+      xsimd::select(touching, ci * qz, zero).store_aligned(tiz + p);
+      xsimd::select(touching, cj * qx, zero).store_aligned(tjx + p);
+      xsimd::select(touching, cj * qy, zero).store_aligned(tjy + p);
+      xsimd::select(touching, cj * qz, zero).store_aligned(tjz + p);
+    }
+    xsimd::select(touching, Fx, zero).store_aligned(fx + p);
+    xsimd::select(touching, Fy, zero).store_aligned(fy + p);
+    xsimd::select(touching, Fz, zero).store_aligned(fz + p);
+    xsimd::select(touching, fe, zero).store_aligned(fn_out + p);
+  }
+  return nb * W;
+}
+
+}  // namespace tamp::simd_detail
+
+// Explicit instantiations for one architecture, in that architecture's translation unit.
+#define TAMP_SIMD_INSTANTIATE(Arch, fn_name)                                                   \
+  namespace tamp::simd_detail {                                                               \
+  template <class Model>                                                                      \
+  std::int64_t fn_name(const PairList& l, const ParticleStore& ps, const Domain& d,           \
+                       const HertzMaterial& m, double dt, PairState& st) {                    \
+    return pair_forces_blocks<Arch, Model>(l, ps, d, m, dt, st);                              \
+  }                                                                                           \
+  template std::int64_t fn_name<Frictionless>(const PairList&, const ParticleStore&,          \
+                                              const Domain&, const HertzMaterial&, double,    \
+                                              PairState&);                                    \
+  template std::int64_t fn_name<MindlinSliding>(const PairList&, const ParticleStore&,        \
+                                                const Domain&, const HertzMaterial&, double,  \
+                                                PairState&);                                  \
+  template std::int64_t fn_name<MindlinNoSlip>(const PairList&, const ParticleStore&,         \
+                                               const Domain&, const HertzMaterial&, double,   \
+                                               PairState&);                                   \
+  }
