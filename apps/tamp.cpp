@@ -16,10 +16,6 @@
 
 namespace {
 
-// Exit status of a run stopped by SIGTERM/SIGINT after writing its checkpoint (EX_TEMPFAIL:
-// try again later, with --resume).
-constexpr int kExitInterrupted = 75;
-
 // The one piece of global state: a signal handler can reach nothing else. `tamp run` polls it
 // at step boundaries.
 volatile std::sig_atomic_t stop_signal = 0;
@@ -213,7 +209,7 @@ int main(int argc, char** argv) {
         std::cout << j.dump() << std::endl;
       } catch (const tamp::RunInterrupted& e) {
         std::cerr << "tamp: " << strsignal(stop_signal) << ": " << e.what() << std::endl;
-        return kExitInterrupted;
+        return tamp::kExitInterrupted;
       }
       return 0;
     }

@@ -7,6 +7,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "runtime/result_io.hpp"
+
 namespace tamp {
 namespace {
 
@@ -359,12 +361,12 @@ void write_text_files(const std::vector<std::pair<std::string, std::string>>& fi
   auto cleanup = [&] {
     for (const auto& t : temps) std::remove(t.c_str());
   };
+  // Each staged whole and synced as PATH.tmp first; the renames into place come last.
   for (const auto& [path, text] : files) {
-    const std::string tmp = path + ".tmp";
-    temps.push_back(tmp);
-    std::FILE* f = std::fopen(tmp.c_str(), "wb");
-    const bool ok = f && std::fwrite(text.data(), 1, text.size(), f) == text.size();
-    if (!f || std::fclose(f) != 0 || !ok) {
+    temps.push_back(path + ".tmp");
+    try {
+      write_file_atomically(temps.back(), text, temps.back() + ".part");
+    } catch (const std::runtime_error&) {
       cleanup();
       throw std::runtime_error(path + ": cannot write");
     }

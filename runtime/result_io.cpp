@@ -543,8 +543,9 @@ void write_result(const std::string& path, const ResultData& r) {
   }
 }
 
-void write_file_atomically(const std::string& path, const std::string& bytes) {
-  const std::string tmp = path + ".tmp";
+void write_file_atomically(const std::string& path, const std::string& bytes,
+                           const std::string& tmp_path) {
+  const std::string tmp = tmp_path.empty() ? path + ".tmp" : tmp_path;
   try {
     write_text_file(tmp, bytes);
     rename_into_place(tmp, path);

@@ -33,9 +33,11 @@ struct ResultData {
 // ("PATH: problem") on inconsistent lengths, bad names or I/O failure, leaving no temp file.
 void write_result(const std::string& path, const ResultData& r);
 
-// Writes BYTES to PATH through PATH.tmp (written, fsync'd, renamed, directory synced): PATH is
-// at every moment either its previous content or the new one. Throws "PATH: problem".
-void write_file_atomically(const std::string& path, const std::string& bytes);
+// Writes BYTES to PATH through TMP (written, fsync'd, renamed, directory synced): PATH is at
+// every moment either its previous content or the new one. TMP empty: PATH.tmp; writers that
+// may race on one PATH pass one unique to each. Throws "PATH: problem", leaving no TMP.
+void write_file_atomically(const std::string& path, const std::string& bytes,
+                           const std::string& tmp = "");
 
 // Reads a result file; with_arrays = false reads only the root and /results attributes.
 // Throws std::runtime_error with one line "PATH: problem" (not HDF5, truncated or corrupted,

@@ -24,6 +24,9 @@ struct RunOptions {
 };
 
 // A run stopped on request at a step boundary; its checkpoint is written and complete.
+// Exit status of `tamp run` stopped by SIGTERM/SIGINT after writing its checkpoint (EX_TEMPFAIL:
+// try again later, with --resume).
+inline constexpr int kExitInterrupted = 75;
 struct RunInterrupted : std::runtime_error {
   using std::runtime_error::runtime_error;
 };

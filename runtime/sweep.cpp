@@ -18,10 +18,10 @@
 #include <fstream>
 #include <iostream>
 #include <set>
-#include <sstream>
 #include <stdexcept>
 #include <thread>
 
+#include "runtime/checkpoint.hpp"
 #include "runtime/result_io.hpp"
 #include "runtime/run.hpp"
 
@@ -76,54 +76,10 @@ std::string encode_value(const std::string& literal) {
   return out;
 }
 
-// The first differing "key = value" line of two canonical configs, as "section.key (A here,
-// B in this sweep)".
-std::string first_difference(const std::string& file_text, const std::string& sweep_text) {
-  std::istringstream a(file_text), b(sweep_text);
-  std::string la, lb, section;
-  while (true) {
-    const bool ga = static_cast<bool>(std::getline(a, la));
-    const bool gb = static_cast<bool>(std::getline(b, lb));
-    if (!ga && !gb) return "no difference";
-    if (ga && gb && la == lb) {
-      if (!la.empty() && la.front() == '[') section = la.substr(1, la.size() - 2);
-      continue;
-    }
-    const auto value = [](const std::string& l) {
-      const auto eq = l.find(" = ");
-      return eq == std::string::npos ? l : l.substr(eq + 3);
-    };
-    const std::string& l = ga ? la : lb;
-    const std::string key = section + "." + l.substr(0, l.find(" = "));
-    return key + " is " + (ga ? value(la) : "absent") + " in the file, " +
-           (gb ? value(lb) : "absent") + " in this sweep";
-  }
-}
-
-// Writes PATH through a temporary file unique to this process, then renames it.
-void write_atomic(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) throw std::runtime_error(tmp + ": cannot create: " + std::strerror(errno));
-  std::size_t written = 0;
-  while (written < text.size()) {
-    const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0) {
-      const std::string why = std::strerror(errno);
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      throw std::runtime_error(tmp + ": write failed: " + why);
-    }
-    written += static_cast<std::size_t>(n);
-  }
-  bool ok = ::fsync(fd) == 0;
-  ok = ::close(fd) == 0 && ok;
-  if (!ok || ::rename(tmp.c_str(), path.c_str()) != 0) {
-    const std::string why = std::strerror(errno);
-    ::unlink(tmp.c_str());
-    throw std::runtime_error(path + ": cannot write: " + why);
-  }
+// Manifest and summary: a temporary unique to this process, since where the filesystem has no
+// locks two shards may write them at once.
+void write_shared(const std::string& path, const std::string& text) {
+  write_file_atomically(path, text, path + ".tmp." + std::to_string(::getpid()));
 }
 
 // Exclusive flock on DIR/.sweep.lock for the scope. Where the filesystem has no locks the
@@ -273,10 +229,14 @@ void SweepRecord::scan() {
       throw std::runtime_error(path + ": its config does not read back (" + e.what() +
                                "); use another -o DIR or remove the file");
     }
-    if (file_config != plan_.runs[i].config_text)
-      throw std::runtime_error(path + ": made with another config: " +
-                               first_difference(file_config, plan_.runs[i].config_text) +
-                               "; use another -o DIR or remove the file");
+    if (file_config != plan_.runs[i].config_text) {
+      std::string differ;
+      for (const std::string& d : differing_keys(parse_config(file_config, path),
+                                                 parse_config(plan_.runs[i].config_text, path)))
+        differ += (differ.empty() ? "" : ", ") + d;
+      throw std::runtime_error(path + ": made with another config: " + differ +
+                               " (file vs this sweep); use another -o DIR or remove the file");
+    }
     done_[i] = result_summary(path);
   }
 }
@@ -293,12 +253,13 @@ nlohmann::json SweepRecord::failure(std::size_t run) const {
 
 std::string SweepRecord::status(std::size_t run) const {
   if (done(run)) return "done";
-  return failure(run).is_null() ? "pending" : "failed";
+  const nlohmann::json f = failure(run);
+  return f.is_null() ? "pending" : f.value("status", std::string("failed"));
 }
 
-std::size_t SweepRecord::n_failed() const {
+std::size_t SweepRecord::n_with(const std::string& status_name) const {
   std::size_t n = 0;
-  for (std::size_t i = 0; i < plan_.runs.size(); ++i) n += status(i) == "failed";
+  for (std::size_t i = 0; i < plan_.runs.size(); ++i) n += status(i) == status_name;
   return n;
 }
 
@@ -306,7 +267,7 @@ void SweepRecord::update() {
   DirLock lock(plan_.dir);
   scan();
   nlohmann::ordered_json runs = nlohmann::ordered_json::array();
-  std::size_t n_failed = 0;
+  std::size_t n_failed = 0, n_interrupted = 0;
   for (std::size_t i = 0; i < plan_.runs.size(); ++i) {
     const SweepRun& r = plan_.runs[i];
     nlohmann::ordered_json e;
@@ -317,14 +278,16 @@ void SweepRecord::update() {
     for (const auto& [k, v] : r.parameters) params[k] = literal_json(v);
     e["parameters"] = params;
     e["overrides"] = r.overrides;
-    // Done: from the result file; failed: from the sidecar; pending: nothing known yet.
+    // Done: from the result file; failed or interrupted: from the sidecar; pending: nothing
+    // known yet.
     e["status"] = status(i);
-    const nlohmann::json from = e["status"] == "done"     ? done_.at(i)
-                                : e["status"] == "failed" ? failure(i)
-                                                          : nlohmann::json::object();
+    const nlohmann::json from = e["status"] == "done"      ? done_.at(i)
+                                : e["status"] == "pending" ? nlohmann::json::object()
+                                                           : failure(i);
     for (const char* k : {"wall_s", "git_commit", "error"})
       e[k] = from.value(k, nlohmann::json(nullptr));
     n_failed += e["status"] == "failed";
+    n_interrupted += e["status"] == "interrupted";
     runs.push_back(std::move(e));
   }
   const bool complete = done_.size() == plan_.runs.size();
@@ -336,10 +299,11 @@ void SweepRecord::update() {
   m["runs_total"] = plan_.runs.size();
   m["runs_done"] = done_.size();
   m["runs_failed"] = n_failed;
-  m["runs_pending"] = plan_.runs.size() - done_.size() - n_failed;
+  m["runs_interrupted"] = n_interrupted;
+  m["runs_pending"] = plan_.runs.size() - done_.size() - n_failed - n_interrupted;
   m["summary"] = complete ? nlohmann::ordered_json("summary.csv") : nlohmann::ordered_json(nullptr);
   m["runs"] = std::move(runs);
-  write_atomic((fs::path(plan_.dir) / "manifest.json").string(), m.dump(2) + "\n");
+  write_shared((fs::path(plan_.dir) / "manifest.json").string(), m.dump(2) + "\n");
 
   const std::string summary = (fs::path(plan_.dir) / "summary.csv").string();
   if (!complete) {
@@ -364,7 +328,7 @@ void SweepRecord::update() {
     row.back() = '\n';
     csv += row;
   }
-  write_atomic(summary, csv);
+  write_shared(summary, csv);
 }
 
 std::string SweepRecord::describe(std::size_t run) const {
@@ -381,13 +345,17 @@ std::string SweepRecord::describe(std::size_t run) const {
   }
   const nlohmann::json f = failure(run);
   if (f.is_null()) return name + ": not finished";
+  if (f.value("status", std::string()) == "interrupted")
+    return name + ": INTERRUPTED (" + f.value("exit", std::string("?")) +
+           "), checkpoint written; a rerun resumes it (log: " + log_path(plan_, run) + ")";
   return name + ": FAILED (" + f.value("exit", std::string("?")) +
          "): " + f.value("error", std::string("?")) + " (log: " + log_path(plan_, run) + ")";
 }
 
 std::string SweepRecord::totals() const {
   return std::to_string(n_done()) + " of " + std::to_string(plan_.runs.size()) + " runs done, " +
-         std::to_string(n_failed()) + " failed; " +
+         std::to_string(n_failed()) + " failed" +
+         (n_interrupted() ? ", " + std::to_string(n_interrupted()) + " interrupted" : "") + "; " +
          (n_done() == plan_.runs.size() ? "wrote summary.csv" : "summary.csv waits for the rest");
 }
 
@@ -401,7 +369,8 @@ std::vector<std::size_t> runs_to_do(const SweepPlan& plan, const SweepRecord& re
 
 std::vector<std::string> run_command(const SweepPlan& plan, const SweepOptions& options,
                                      std::size_t run) {
-  std::vector<std::string> args = {options.executable, "run", plan.base_path};
+  // --resume: a checkpoint left by an interrupted run is continued; without one it starts afresh.
+  std::vector<std::string> args = {options.executable, "run", plan.base_path, "--resume"};
   args.insert(args.end(),
               {"-o", result_path(plan, run), "--threads", std::to_string(options.threads_per_run)});
   for (const std::string& o : child_overrides(plan.runs[run])) {
@@ -416,22 +385,35 @@ ChildRun start_run(const SweepPlan& plan, const SweepOptions& options, std::size
   std::vector<char*> argv;
   for (std::string& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
+  // The child keeps the log open, and with it an flock on the log: a run orphaned by a killed
+  // sweep may still be writing its checkpoint, and must end before the run starts again.
   const std::string log = log_path(plan, run);
+  const int out = ::open(log.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0644);
+  if (out < 0) throw std::runtime_error(log + ": cannot create: " + std::strerror(errno));
+  if (::flock(out, LOCK_EX | LOCK_NB) != 0 && errno == EWOULDBLOCK) {
+    std::cerr << "tamp sweep: waiting for an earlier " << plan.runs[run].name
+              << " to end (it holds " << log << ")" << std::endl;
+    while (::flock(out, LOCK_EX) != 0 && errno == EINTR) {
+    }
+  }
   const pid_t parent = ::getpid();
 
   ChildRun c;
   c.run = run;
   c.start = std::chrono::steady_clock::now();
   c.pid = ::fork();
-  if (c.pid < 0)
-    throw std::runtime_error(std::string("cannot start a run: fork: ") + std::strerror(errno));
+  if (c.pid < 0) {
+    const std::string why = std::strerror(errno);
+    ::close(out);
+    throw std::runtime_error("cannot start a run: fork: " + why);
+  }
   if (c.pid == 0) {
-    // Only async-signal-safe calls between fork and exec.
-    ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+    // Only async-signal-safe calls between fork and exec. SIGTERM, not SIGKILL: the run writes
+    // its checkpoint at the next step and exits, so that a rerun resumes it.
+    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (::getppid() != parent) ::_exit(127);  // the sweep died before prctl took effect
     const int in = ::open("/dev/null", O_RDONLY);
-    const int out = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    if (in < 0 || out < 0) ::_exit(126);
+    if (in < 0 || ::ftruncate(out, 0) != 0) ::_exit(126);
     ::dup2(in, 0);
     ::dup2(out, 1);
     ::dup2(out, 2);
@@ -440,6 +422,7 @@ ChildRun start_run(const SweepPlan& plan, const SweepOptions& options, std::size
     [[maybe_unused]] const ssize_t n = ::write(2, msg, sizeof msg - 1);
     ::_exit(127);
   }
+  ::close(out);  // the child's stdout and stderr hold the lock now
   return c;
 }
 
@@ -458,6 +441,8 @@ bool finish_run(const SweepPlan& plan, const ChildRun& child, int wait_status) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - child.start).count();
   const std::string result = result_path(plan, child.run);
   std::string error;
+  const bool interrupted =
+      wait_status != -1 && WIFEXITED(wait_status) && WEXITSTATUS(wait_status) == kExitInterrupted;
   if (wait_status != -1 && WIFEXITED(wait_status) && WEXITSTATUS(wait_status) == 0) {
     try {
       read_result(result, false);
@@ -473,12 +458,13 @@ bool finish_run(const SweepPlan& plan, const ChildRun& child, int wait_status) {
   }
   nlohmann::ordered_json f;
   f["name"] = plan.runs[child.run].name;
+  f["status"] = interrupted ? "interrupted" : "failed";
   f["exit"] = exit_text(wait_status);
   f["error"] = error;
   f["wall_s"] = wall_s;
   f["log"] = plan.runs[child.run].name + ".log";
   f["git_commit"] = TAMP_GIT_COMMIT;
-  write_atomic(failure_path(plan, child.run), f.dump(2) + "\n");
+  write_file_atomically(failure_path(plan, child.run), f.dump(2) + "\n");
   return false;
 }
 

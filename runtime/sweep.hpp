@@ -74,7 +74,8 @@ class SweepRecord {
   // would be wrong and overwriting it would lose it.
   void scan();
   bool done(std::size_t run) const { return done_.count(run) > 0; }
-  // "done", "failed" (DIR/NAME.failed.json, no result) or "pending", as of the last scan.
+  // "done", "failed" (DIR/NAME.failed.json, no result), "interrupted" (the sidecar says the run
+  // exited 75 after writing DIR/NAME.ckpt: a rerun resumes it) or "pending", as of the last scan.
   std::string status(std::size_t run) const;
   // scan(), then rewrites manifest.json, and summary.csv when every run is done; under the
   // directory lock, so that concurrent shards leave the newest state behind.
@@ -82,12 +83,14 @@ class SweepRecord {
   // One line for a finished run: "NAME: done in 3.2 s (G0 = ...)" or "NAME: FAILED ...".
   std::string describe(std::size_t run) const;
   std::size_t n_done() const { return done_.size(); }
-  std::size_t n_failed() const;
+  std::size_t n_failed() const { return n_with("failed"); }
+  std::size_t n_interrupted() const { return n_with("interrupted"); }
   // "3 of 4 runs done, 1 failed; summary.csv waits for the rest".
   std::string totals() const;
 
  private:
   nlohmann::json failure(std::size_t run) const;  // the sidecar, or null
+  std::size_t n_with(const std::string& status_name) const;
   const SweepPlan& plan_;
   std::map<std::size_t, nlohmann::json> done_;  // run index -> result summary
 };
@@ -101,8 +104,10 @@ std::vector<std::size_t> runs_to_do(const SweepPlan& plan, const SweepRecord& re
 std::vector<std::string> run_command(const SweepPlan& plan, const SweepOptions& options,
                                      std::size_t run);
 
-// One run as a child process, stdout and stderr to DIR/NAME.log. The child dies with the sweep
-// (PR_SET_PDEATHSIG), so a killed sweep leaves no run writing behind its back.
+// One run as a child process (`tamp run --resume`), stdout and stderr to DIR/NAME.log. The child
+// gets SIGTERM when the sweep dies (PR_SET_PDEATHSIG): it writes its checkpoint and exits 75.
+// Until it has, it holds an flock on its log, on which a rerun's start_run waits, so that no
+// two processes ever write one run's files.
 struct ChildRun {
   pid_t pid = -1;
   std::size_t run = 0;
@@ -111,8 +116,8 @@ struct ChildRun {
 ChildRun start_run(const SweepPlan& plan, const SweepOptions& options, std::size_t run);
 // Non-blocking: true once the child has ended, with its wait status.
 bool child_ended(const ChildRun& child, int& wait_status);
-// Records the outcome: removes DIR/NAME.failed.json on success, writes it on failure.
-// Returns true on success (exit 0 and a result that reads back).
+// Records the outcome: removes DIR/NAME.failed.json on success, writes it on failure or
+// interruption (exit 75). Returns true on success (exit 0 and a result that reads back).
 bool finish_run(const SweepPlan& plan, const ChildRun& child, int wait_status);
 
 // Runs this shard's unfinished runs, options.jobs at a time; one status line per finished run

@@ -1,6 +1,6 @@
 // `tamp sweep`: run names, shard partition, bad input, and end to end on a 2 x 2 grid of
-// 150-sphere scenes (about a second a run): a sweep killed part-way and rerun, --jobs 2 and an
-// MPI sweep with 2 ranks all give the files, manifest, summary and bitwise results of an
+// 150-sphere scenes (about a second a run): a sweep killed part-way and rerun, a run interrupted
+// by SIGTERM and resumed, --jobs 2 and an MPI sweep with 2 ranks all give the files, manifest, summary and bitwise results of an
 // uninterrupted --jobs 1 sweep.
 #include <fcntl.h>
 #include <gtest/gtest.h>
@@ -169,16 +169,32 @@ fs::path reference_sweep() {
   return dir;
 }
 
-bool process_mentions(const std::string& text) {
+// `tamp sweep GRID -o DIR --jobs 1` in the background, its output to LOG; its pid, or -1.
+pid_t start_sweep(const std::string& grid, const fs::path& dir, const fs::path& log) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(fd, 1);
+    ::dup2(fd, 2);
+    ::execl(TAMP_BINARY, TAMP_BINARY, "sweep", grid.c_str(), "-o", dir.c_str(), "--jobs", "1",
+            static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  return pid;
+}
+
+// The first process whose command line contains TEXT, or -1.
+pid_t process_mentioning(const std::string& text) {
   for (const auto& e : fs::directory_iterator("/proc")) {
     const std::string pid = e.path().filename().string();
     if (pid.find_first_not_of("0123456789") != std::string::npos) continue;
     std::string cmd = slurp(e.path() / "cmdline");
     std::replace(cmd.begin(), cmd.end(), '\0', ' ');
-    if (cmd.find(text) != std::string::npos) return true;
+    if (cmd.find(text) != std::string::npos) return std::stoi(pid);
   }
-  return false;
+  return -1;
 }
+bool process_mentions(const std::string& text) { return process_mentioning(text) >= 0; }
 }  // namespace
 
 TEST(SweepNames, FromVariedKeysSanitisedAndUnique) {
@@ -239,6 +255,7 @@ TEST(SweepNames, RunCommandCarriesThreadsAndOverrides) {
   const std::vector<std::string> expect = {"/opt/tamp",
                                            "run",
                                            p.base_path,
+                                           "--resume",
                                            "-o",
                                            "out/psr=3.0_fines_content=0.0_seed=2.h5",
                                            "--threads",
@@ -332,16 +349,8 @@ TEST(SweepRun, KilledPartWayThenRerunEqualsUninterrupted) {
   const fs::path ref = reference_sweep();
   const fs::path dir = scratch() / "killed";
   const std::string grid = small_grid().string();
-  const pid_t pid = ::fork();
-  ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    const int log = ::open((scratch() / "killed.log").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    ::dup2(log, 1);
-    ::dup2(log, 2);
-    ::execl(TAMP_BINARY, TAMP_BINARY, "sweep", grid.c_str(), "-o", dir.c_str(), "--jobs", "1",
-            static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
+  const pid_t pid = start_sweep(grid, dir, scratch() / "killed.log");
+  ASSERT_GT(pid, 0);
   // Kill it once a run is finished and the next one is in flight (its log exists).
   const auto in_flight = [&] {
     const std::size_t done = files_with(dir, ".h5").size();
@@ -381,6 +390,50 @@ TEST(SweepRun, KilledPartWayThenRerunEqualsUninterrupted) {
   const Result again = run("sweep " + grid + " -o " + dir.string());
   ASSERT_EQ(again.status, 0) << again.err;
   EXPECT_NE(again.err.find("0 runs to do"), std::string::npos) << again.err;
+  expect_same_sweep(ref, dir);
+}
+
+// SIGTERM to a run in flight: it checkpoints and exits 75, the sweep records it as interrupted
+// and goes on; the rerun resumes it from the checkpoint, bitwise like an uninterrupted sweep.
+TEST(SweepRun, InterruptedRunRecordedThenResumed) {
+  const fs::path ref = reference_sweep();
+  const fs::path dir = scratch() / "interrupted";
+  const std::string grid = small_grid().string();
+  const std::string name = "fines_content=0.2_seed=1";  // run 0, the first to start
+  const pid_t pid = start_sweep(grid, dir, scratch() / "interrupted.log");
+  ASSERT_GT(pid, 0);
+  // Once the run has its signal handler (it has said it starts from the beginning).
+  const auto t0 = std::chrono::steady_clock::now();
+  while (slurp(dir / (name + ".log")).find("starting from the beginning") == std::string::npos &&
+         std::chrono::steady_clock::now() - t0 < std::chrono::seconds(120))
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  const pid_t child = process_mentioning((dir / (name + ".h5")).string());
+  ASSERT_GT(child, 0);
+  ASSERT_EQ(::kill(child, SIGTERM), 0);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 1) << slurp(scratch() / "interrupted.log");
+  EXPECT_NE(slurp(scratch() / "interrupted.log").find(name + ": INTERRUPTED (exit 75)"),
+            std::string::npos)
+      << slurp(scratch() / "interrupted.log");
+  EXPECT_FALSE(fs::exists(dir / (name + ".h5")));
+  EXPECT_TRUE(fs::exists(dir / (name + ".ckpt")));
+  auto m = nlohmann::json::parse(slurp(dir / "manifest.json"));
+  EXPECT_EQ(m["runs_done"], 3);
+  EXPECT_EQ(m["runs_interrupted"], 1);
+  EXPECT_EQ(m["runs_failed"], 0);
+  EXPECT_EQ(m["runs"][0]["status"], "interrupted");
+  const Result dry = run("sweep " + grid + " -o " + dir.string() + " --dry-run");
+  EXPECT_NE(dry.out.find("0 " + name + " interrupted\n"), std::string::npos) << dry.out;
+
+  const Result r = run("sweep " + grid + " -o " + dir.string() + " --jobs 1");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("1 runs to do"), std::string::npos) << r.err;
+  const std::string log = slurp(dir / (name + ".log"));
+  EXPECT_NE(log.find("tamp: resuming " + (dir / (name + ".ckpt")).string()), std::string::npos)
+      << log;
+  EXPECT_FALSE(fs::exists(dir / (name + ".ckpt")));  // consumed
   expect_same_sweep(ref, dir);
 }
 
@@ -455,7 +508,7 @@ TEST(SweepRun, FailedRunRecordedAndRetriedOthersKept) {
   r = run("sweep " + other.string() + " -o " + dir.string());
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(
-      r.err.find("max_steps=2000000.h5: made with another config: sample.seed is 3 in the file, 7"),
+      r.err.find("max_steps=2000000.h5: made with another config: sample.seed (3 vs 7) (file vs"),
       std::string::npos)
       << r.err;
   EXPECT_EQ(lines(r.err), 1) << r.err;
