@@ -3,10 +3,11 @@
 # once per round, REPS rounds) so that all see the same machine state; medians and the ratio to
 # the fastest peer in each row. Builds nothing: needs build/tamp and the Debian peers.
 # usage: bench/peers.sh OUTDIR [REPS] [PACKINGS...]   (default: the shared 20k and 100k packings)
-# env:   TAMP (default build/tamp), SHARED (default ../shared/bench), CPU (core to pin, default 0),
+# env:   CODES (default "tamp lammps liggghts yade tamp2"), TAMP (default build/tamp), SHARED (default ../shared/bench), CPU (core to pin, default 0),
 #        THREADS (tamp threads for a second tamp column, default 2), TAMP_STEPS, LMP_STEPS, YADE_STEPS
-# out:   OUTDIR/results.tsv (round code mode N steps particle_steps_per_s maxrss_kB),
-#        OUTDIR/table.md (medians; peak memory per particle)
+# out:   OUTDIR/results.tsv (round code mode N steps particle_steps_per_s maxrss_kB cpu_s),
+#        OUTDIR/table.md (medians of the codes' own loop timers; the same per CPU-second of the
+#        whole process, setup included, which a loaded machine disturbs less; peak memory)
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 OUT=$1; REPS=${2:-3}; shift 2 || shift $#
@@ -48,32 +49,39 @@ run_one() { # round code mode pack
   esac
   pss=$(tail -1 "$log" | cut -d= -f2)
   rss=$(awk -F': ' '/Maximum resident set size/ {print $2}' "$log.time")
-  printf "%s\t%s\t%s\t%s\t%s\t%s\t%s\n" "$round" "$code" "$mode" "$n" "$steps" "$pss" "$rss" |
+  cpu=$(awk -F': ' '/User time|System time/ {s += $2} END {print s}' "$log.time")
+  printf "%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n" "$round" "$code" "$mode" "$n" "$steps" "$pss" "$rss" "$cpu" |
     tee -a "$OUT/results.tsv"
 }
 for ((round = 1; round <= REPS; round++)); do
   for pack in "${PACKS[@]}"; do for mode in frictionless mindlin; do
-    for code in tamp lammps liggghts yade tamp2; do run_one "$round" "$code" "$mode" "$pack"; done
+    for code in ${CODES:-tamp lammps liggghts yade tamp2}; do run_one "$round" "$code" "$mode" "$pack"; done
   done; done
 done
 /usr/bin/python3 - "$OUT" "$THREADS" <<'PY'
 import sys, statistics, collections
 out, threads = sys.argv[1], sys.argv[2]
 rows = [l.split('\t') for l in open(out + '/results.tsv').read().splitlines() if l]
-v = collections.defaultdict(list); m = collections.defaultdict(list)
-for r, code, mode, n, steps, pss, rss in rows:
+v = collections.defaultdict(list); m = collections.defaultdict(list); c = collections.defaultdict(list)
+for r, code, mode, n, steps, pss, rss, cpu in rows:
     v[(n, mode, code)].append(float(pss)); m[(n, mode, code)].append(float(rss))
+    c[(n, mode, code)].append(int(n) * int(steps) / float(cpu))
 codes = ['tamp', 'lammps', 'liggghts', 'yade']
 lines = ['| N | mode | ' + ' | '.join(codes) + f' | tamp / fastest peer | tamp {threads} threads / 1 |',
          '|---|---|' + '---|' * (len(codes) + 2)]
+cpu = ['| N | mode | ' + ' | '.join(f'{c_} per CPU-s' for c_ in codes) + ' | tamp / fastest peer |',
+       '|---|---|' + '---|' * (len(codes) + 1)]
 mem = ['| N | mode | ' + ' | '.join(f'{c} B/particle' for c in codes) + ' |', '|---|---|' + '---|' * len(codes)]
 for (n, mode) in sorted({(k[0], k[1]) for k in v}, key=lambda t: (int(t[0]), t[1])):
     med = {c: statistics.median(v[(n, mode, c)]) for c in codes + ['tamp2'] if (n, mode, c) in v}
-    peer = max(med[c] for c in codes[1:] if c in med)
+    peer = max([med[c] for c in codes[1:] if c in med] or [float('nan')])
     lines.append(f'| {n} | {mode} | ' + ' | '.join(f'{med[c]:.3g}' for c in codes if c in med) +
-                 f' | {med["tamp"] / peer:.2f} | {med.get("tamp2", 0) / med["tamp"]:.2f} |')
+                 f' | {med["tamp"] / peer:.2f} | {med.get("tamp2", float("nan")) / med["tamp"]:.2f} |')
+    cm = {k: statistics.median(c[(n, mode, k)]) for k in codes if (n, mode, k) in c}
+    cpu.append(f'| {n} | {mode} | ' + ' | '.join(f'{cm[k]:.3g}' for k in codes if k in cm) +
+               f' | {cm["tamp"] / max([cm[k] for k in codes[1:] if k in cm] or [float("nan")]):.2f} |')
     mem.append(f'| {n} | {mode} | ' + ' | '.join(
         f'{1024 * statistics.median(m[(n, mode, c)]) / int(n):.0f}' for c in codes if (n, mode, c) in m) + ' |')
-open(out + '/table.md', 'w').write('\n'.join(lines + [''] + mem) + '\n')
-print('\n'.join(lines + [''] + mem))
+open(out + '/table.md', 'w').write('\n'.join(lines + [''] + cpu + [''] + mem) + '\n')
+print('\n'.join(lines + [''] + cpu + [''] + mem))
 PY
