@@ -37,18 +37,24 @@ Scene prepared(long n, double psr, double fc, std::uint64_t seed, long relax_ste
 
 // 0: configs/default.toml's sample (8000 spheres, PSR 7.5, FC 30 %: 44 coarse spheres carry
 // the load, most fines are rattlers); 1: 8000 spheres at PSR 2, FC 30 %, where most carry load.
-const Scene& solver_scene(int which) {
-  static const Scene scenes[2] = {prepared(8000, 7.5, 0.3, 1, 20000, 1e-5, 1e-3),
-                                  prepared(8000, 2.0, 0.3, 1, 20000, 1e-5, 1e-3)};
-  return scenes[which];
+const Scene& solver_scene(int which) {  // each prepared on first use only
+  if (which == 0) {
+    static const Scene s = prepared(8000, 7.5, 0.3, 1, 20000, 1e-5, 1e-3);
+    return s;
+  }
+  static const Scene s = prepared(8000, 2.0, 0.3, 1, 20000, 1e-5, 1e-3);
+  return s;
 }
 
 // configs/ci/tiny.toml's sample (400 spheres, PSR 2, FC 30 %, seed 3) prepared with the default
 // criteria (0: unbalanced ratio 1e-5, wall stress within 1e-3) or tight ones (1: 1e-7, 1e-6).
 const Scene& study_scene(int tight) {
-  static const Scene scenes[2] = {prepared(400, 2.0, 0.3, 3, 1000, 1e-5, 1e-3),
-                                  prepared(400, 2.0, 0.3, 3, 1000, 1e-7, 1e-6)};
-  return scenes[tight];
+  if (tight == 0) {
+    static const Scene s = prepared(400, 2.0, 0.3, 3, 1000, 1e-5, 1e-3);
+    return s;
+  }
+  static const Scene s = prepared(400, 2.0, 0.3, 3, 1000, 1e-7, 1e-6);
+  return s;
 }
 
 ProbeSettings probe(double strain) {

@@ -143,23 +143,25 @@ Mat12 pair_stiffness(const PairContact& c) {
 // In equilibrium such a particle holds only a vanishing force.
 std::vector<std::int32_t> unstable_particles(const std::vector<PairContact>& pairs,
                                              const std::vector<WallContact>& walls,
-                                             const std::vector<std::int32_t>& idx, double eps) {
-  std::vector<Eigen::Matrix<double, 6, 6>> block(idx.size(), Eigen::Matrix<double, 6, 6>::Zero());
+                                             const std::vector<std::int32_t>& idx,
+                                             std::int64_t kept, double eps) {
+  using Mat6 = Eigen::Matrix<double, 6, 6>;
+  std::vector<Mat6> block(static_cast<std::size_t>(kept), Mat6::Zero());
   for (const auto& c : pairs) {
     if (idx[c.i] < 0 || idx[c.j] < 0) continue;
     const Mat12 K = pair_stiffness(c);
-    block[c.i] += K.topLeftCorner<6, 6>();
-    block[c.j] += K.bottomRightCorner<6, 6>();
+    block[idx[c.i]] += K.topLeftCorner<6, 6>();
+    block[idx[c.j]] += K.bottomRightCorner<6, 6>();
   }
   for (const auto& c : walls)
-    if (idx[c.i] >= 0) block[c.i](c.wall / 2, c.wall / 2) += c.kw;
+    if (idx[c.i] >= 0) block[idx[c.i]](c.wall / 2, c.wall / 2) += c.kw;
   std::vector<std::int32_t> out;
   for (std::size_t i = 0; i < idx.size(); ++i) {
     if (idx[i] < 0) continue;
+    const Mat6& K = block[idx[i]];
     Eigen::Matrix<double, 6, 1> sc;
-    for (int a = 0; a < 6; ++a)
-      sc[a] = block[i](a, a) != 0.0 ? 1.0 / std::sqrt(std::fabs(block[i](a, a))) : 1.0;
-    const Eigen::Matrix<double, 6, 6> B = sc.asDiagonal() * block[i] * sc.asDiagonal();
+    for (int a = 0; a < 6; ++a) sc[a] = K(a, a) != 0.0 ? 1.0 / std::sqrt(std::fabs(K(a, a))) : 1.0;
+    const Mat6 B = sc.asDiagonal() * K * sc.asDiagonal();
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(B, Eigen::EigenvaluesOnly);
     if (es.eigenvalues()[0] < -eps) out.push_back(static_cast<std::int32_t>(i));
   }
@@ -426,7 +428,7 @@ LinearProbeResult linear_probe(Scene& s, const ProbeSettings& p, const LinearPro
   auto network = [&] {
     for (;;) {
       LoadNetwork net = load_network(n, ij, touch, excluded);
-      const auto bad = unstable_particles(in.pairs, in.walls, net.index, o.regularisation);
+      const auto bad = unstable_particles(in.pairs, in.walls, net.index, net.kept, o.regularisation);
       if (bad.empty()) return net;
       for (std::int32_t i : bad) excluded[i] = 1;
     }
@@ -471,7 +473,8 @@ LinearProbeResult linear_probe(Scene& s, const ProbeSettings& p, const LinearPro
   res.unstable_change = std::fabs(sol.probe.G0 / G0_first - 1.0);
   if (!(res.unstable_force_ratio <= o.max_unstable_force_ratio))
     throw std::runtime_error("linear probe: the prepared sample is not a stable equilibrium under "
-                             "the probe's load: a particle that is unstable on its own holds " +
+                             "the probe's load: an unstable particle (on its own or at a negative "
+                             "pivot) holds " +
                              fmt(res.unstable_force_ratio) + " x the mean contact force (limit " +
                              fmt(o.max_unstable_force_ratio) + "); prepare it tighter");
   if (!(res.unstable_change <= o.max_unstable_change))

@@ -271,5 +271,5 @@ TEST(LinearProbe, RefusesUnstableParticleThatHoldsLoad) {
   Scene t = with_spheres(s, {wedged(s, n, R, 0.01 * R)});
   const std::string e = error_of(t, probe(1e-6));
   EXPECT_NE(e.find("not a stable equilibrium under the probe's load"), std::string::npos) << e;
-  EXPECT_NE(e.find("unstable on its own"), std::string::npos) << e;
+  EXPECT_NE(e.find("an unstable particle"), std::string::npos) << e;
 }
