@@ -101,15 +101,25 @@ TEST(Cli, BadPackingLineNamesFileAndLine) {
   EXPECT_NE(r.err.find("bad_pack.txt:3"), std::string::npos) << r.err;
 }
 
-// Regression: configs/ci/tiny.toml against tests/data/regression_tiny.json, stored by this
-// build. Same build and machine: the run is deterministic, so the numbers agree to rounding.
-// Another compiler or libm may change the last bits of the generated mixture, and the packing
-// process amplifies them into a different (statistically equivalent) sample: the tolerances
-// are the seed-to-seed scatter of this small sample (G0 5 %, e 2 %, CN_m 5 %).
-TEST(Cli, SmallMixtureRegressionAndThreadIndependence) {
-  const std::string cfg = std::string(TAMP_SOURCE_DIR) + "/configs/ci/tiny.toml";
-  Result a = run("run " + cfg + " --threads 1 -o " + (scratch() / "tiny1.h5").string());
-  Result b = run("run " + cfg + " --threads 2 -o " + (scratch() / "tiny2.h5").string());
+// Regression: a small mixture against its stored result (tests/data/), stored by this build.
+// Same build and machine: the run is deterministic, so the numbers agree to rounding. Another
+// compiler or libm may change the last bits of the generated mixture, and the packing process
+// amplifies them into a different (statistically equivalent) sample: the tolerances are about
+// twice the seed-to-seed scatter of each sample (400 spheres: G0 5 %, e 2 %, CN_m 5 %; 2000
+// spheres, measured over seeds 1-3: G0 2.3 %, e 1.3 %, CN_m 0.3 % -> 5 %, 3 %, 1 %).
+struct Golden {
+  const char* config;
+  const char* golden;
+  double tol_g0, tol_e, tol_cn;
+};
+class CliRegression : public ::testing::TestWithParam<Golden> {};
+TEST_P(CliRegression, StoredResultAndThreadIndependence) {
+  const Golden c = GetParam();
+  const std::string cfg = std::string(TAMP_SOURCE_DIR) + "/" + c.config;
+  const std::string stem = fs::path(c.config).stem().string();
+  const fs::path h1 = scratch() / (stem + "1.h5"), h2 = scratch() / (stem + "2.h5");
+  Result a = run("run " + cfg + " --threads 1 -o " + h1.string());
+  Result b = run("run " + cfg + " --threads 2 -o " + h2.string());
   ASSERT_EQ(a.status, 0) << a.err;
   ASSERT_EQ(b.status, 0) << b.err;
   auto ja = nlohmann::json::parse(a.out.substr(a.out.rfind('{')));
@@ -117,16 +127,20 @@ TEST(Cli, SmallMixtureRegressionAndThreadIndependence) {
   for (const char* k : {"G0", "G0_contact", "void_ratio", "CN_m", "Nc", "Np0", "Np1", "steps",
                         "unbalanced_ratio", "d_sigma1", "gamma"})
     EXPECT_EQ(ja[k].dump(), jb[k].dump()) << k << ": 1 and 2 threads differ";
-  std::ifstream gf(std::string(TAMP_SOURCE_DIR) + "/tests/data/regression_tiny.json");
+  std::ifstream gf(std::string(TAMP_SOURCE_DIR) + "/" + c.golden);
   auto g = nlohmann::json::parse(gf);
-  EXPECT_NEAR(ja["G0"].get<double>() / g["G0"].get<double>(), 1.0, 0.05);
-  EXPECT_NEAR(ja["void_ratio"].get<double>() / g["void_ratio"].get<double>(), 1.0, 0.02);
-  EXPECT_NEAR(ja["CN_m"].get<double>() / g["CN_m"].get<double>(), 1.0, 0.05);
+  EXPECT_NEAR(ja["G0"].get<double>() / g["G0"].get<double>(), 1.0, c.tol_g0);
+  EXPECT_NEAR(ja["void_ratio"].get<double>() / g["void_ratio"].get<double>(), 1.0, c.tol_e);
+  EXPECT_NEAR(ja["CN_m"].get<double>() / g["CN_m"].get<double>(), 1.0, c.tol_cn);
   EXPECT_TRUE(ja["probe_quasi_static"].get<bool>());
-  EXPECT_TRUE(fs::exists(scratch() / "tiny1.h5"));
-  EXPECT_TRUE(fs::exists(scratch() / "tiny1.xdmf"));
-  Result info = run("info --json " + (scratch() / "tiny1.h5").string());
+  EXPECT_TRUE(fs::exists(h1));
+  EXPECT_TRUE(fs::exists(fs::path(h1).replace_extension(".xdmf")));
+  Result info = run("info --json " + h1.string());
   ASSERT_EQ(info.status, 0) << info.err;
   auto ji = nlohmann::json::parse(info.out);
   EXPECT_EQ(ji["G0"].dump(), ja["G0"].dump());
 }
+INSTANTIATE_TEST_SUITE_P(
+    Mixtures, CliRegression,
+    ::testing::Values(Golden{"configs/ci/tiny.toml", "tests/data/regression_tiny.json", 0.05, 0.02, 0.05},
+                      Golden{"configs/ci/regression2k.toml", "tests/data/regression_2k.json", 0.05, 0.03, 0.01}));
