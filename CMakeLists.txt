@@ -102,6 +102,10 @@ if(TAMP_TESTS)
   if(TAMP_MPI)
     target_compile_definitions(tamp_tests PRIVATE TAMP_MPIEXEC="${MPIEXEC_EXECUTABLE}")
   endif()
+  if(NOT TAMP_OFFLOAD)
+    add_test(NAME IsaObjects.ExportOnlyTheirOwnSymbols
+             COMMAND bash ${CMAKE_SOURCE_DIR}/tools/check_isa_symbols.sh $<TARGET_OBJECTS:tamp_kernels>)
+  endif()
   include(GoogleTest)
   # Tests run side by side under ctest -j: one OpenMP thread each unless a test asks for more,
   # and passive waiting so oversubscribed threads do not spin.
