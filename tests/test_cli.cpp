@@ -11,38 +11,19 @@
 #include <sstream>
 #include <string>
 
+#include "cli_util.hpp"
+
 namespace fs = std::filesystem;
 
 namespace {
-struct Result {
-  int status;
-  std::string out, err;
-};
-fs::path scratch() {
-  static fs::path d = [] {
-    fs::path p = fs::temp_directory_path() / ("tamp_cli_" + std::to_string(::getpid()));
-    fs::create_directories(p);
-    return p;
-  }();
-  return d;
-}
-Result run(const std::string& args) {
-  const fs::path out = scratch() / "stdout", err = scratch() / "stderr";
-  const std::string cmd = std::string(TAMP_BINARY) + " " + args + " >" + out.string() + " 2>" +
-                          err.string();
-  const int rc = std::system(cmd.c_str());
-  auto slurp = [](const fs::path& p) {
-    std::ifstream f(p);
-    std::stringstream s;
-    s << f.rdbuf();
-    return s.str();
-  };
-  return {WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, slurp(out), slurp(err)};
+using Result = tamp::test::CliResult;
+using tamp::test::scratch;
+using tamp::test::slurp;
+Result run(const std::string& args, const std::string& launcher = "") {
+  return tamp::test::run_tamp(args, launcher);
 }
 fs::path write(const std::string& name, const std::string& text) {
-  const fs::path p = scratch() / name;
-  std::ofstream(p) << text;
-  return p;
+  return tamp::test::write_scratch(name, text);
 }
 }  // namespace
 

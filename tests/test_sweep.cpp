@@ -17,6 +17,8 @@
 #include <set>
 #include <sstream>
 #include <string>
+
+#include "cli_util.hpp"
 #include <thread>
 #include <vector>
 
@@ -27,35 +29,14 @@ namespace fs = std::filesystem;
 using namespace tamp;
 
 namespace {
-struct Result {
-  int status;
-  std::string out, err;
-};
-fs::path scratch() {
-  static fs::path d = [] {
-    fs::path p = fs::temp_directory_path() / ("tamp_sweep_" + std::to_string(::getpid()));
-    fs::create_directories(p);
-    return p;
-  }();
-  return d;
-}
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
+using Result = tamp::test::CliResult;
+using tamp::test::scratch;
+using tamp::test::slurp;
 Result run(const std::string& args, const std::string& launcher = "") {
-  const fs::path out = scratch() / "stdout", err = scratch() / "stderr";
-  const std::string cmd =
-      launcher + std::string(TAMP_BINARY) + " " + args + " >" + out.string() + " 2>" + err.string();
-  const int rc = std::system(cmd.c_str());
-  return {WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, slurp(out), slurp(err)};
+  return tamp::test::run_tamp(args, launcher);
 }
 fs::path write(const std::string& name, const std::string& text) {
-  const fs::path p = scratch() / name;
-  std::ofstream(p) << text;
-  return p;
+  return tamp::test::write_scratch(name, text);
 }
 long lines(const std::string& s) { return std::count(s.begin(), s.end(), '\n'); }
 
