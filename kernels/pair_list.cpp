@@ -17,6 +17,8 @@ struct Level {
   std::array<double, 3> origin{0, 0, 0}, inv_cell{0, 0, 0};
   std::vector<std::int64_t> cell_start;  // ncells+1
   std::vector<std::int32_t> members;     // particle indices sorted by cell
+  std::vector<double> mx, my, mz, mr;    // their coordinates and radii, in the same order:
+                                         // the search streams through them cell by cell
 };
 
 struct Grids {
@@ -85,19 +87,24 @@ Grids make_grids(std::int64_t n, const double* x, const double* y, const double*
     std::int64_t count = 0;
     for (std::int64_t i = 0; i < n; ++i) count += g.level_of[i] == m;
     // Never more cells than ~2 per particle of this level: empty cells cost a scan too.
-    for (;;) {
-      std::int64_t total = 1;
+    // Counted in double: an empty level's cell is just the skin, and a tiny cell in a large box
+    // (extreme size ratios) gives more cells than any integer holds.
+    for (bool empty = count == 0;;) {
+      double total = 1.0;
+      std::array<double, 3> c{1.0, 1.0, 1.0};
       for (int d = 0; d < 3; ++d) {
         double ext = hi[d] - lo[d];
-        int c = std::max(1, static_cast<int>(std::floor(ext / cell)));
+        if (!empty) c[d] = std::max(1.0, std::floor(ext / cell));  // NaN extent: 1
         if (dom.periodic[d] && ext < 2.0 * (2.0 * rmax + skin))
           throw std::runtime_error("periodic box edge " + std::to_string(ext) +
                                    " m is smaller than twice the cut-off " +
                                    std::to_string(2.0 * rmax + skin) + " m");
-        L.nc[d] = c;
-        total *= c;
+        total *= c[d];
       }
-      if (total <= std::max<std::int64_t>(2 * count, 27)) break;
+      if (total <= std::max(2.0 * static_cast<double>(count), 27.0)) {
+        for (int d = 0; d < 3; ++d) L.nc[d] = static_cast<int>(c[d]);
+        break;
+      }
       cell *= 1.25;
     }
     for (int d = 0; d < 3; ++d) {
@@ -126,6 +133,12 @@ Grids make_grids(std::int64_t n, const double* x, const double* y, const double*
     L.members.resize(who.size());
     std::vector<std::int64_t> fill(L.cell_start.begin(), L.cell_start.end() - 1);
     for (std::size_t k = 0; k < who.size(); ++k) L.members[fill[cell_of[k]]++] = who[k];
+    L.mx.resize(who.size()), L.my.resize(who.size()), L.mz.resize(who.size());
+    L.mr.resize(who.size());
+    for (std::size_t k = 0; k < who.size(); ++k) {
+      const std::int32_t i = L.members[k];
+      L.mx[k] = x[i], L.my[k] = y[i], L.mz[k] = z[i], L.mr[k] = r[i];
+    }
   }
   return g;
 }
@@ -152,6 +165,7 @@ void search_particle(std::int32_t p, const Grids& g, const double* x, const doub
                      const double* z, const double* r, const Domain& dom, double skin,
                      Emit&& emit) {
   const int lp = g.level_of[p];
+  const double xp = x[p], yp = y[p], zp = z[p], rp = r[p];
   for (int m = 0; m <= lp; ++m) {
     const Level& L = g.levels[m];
     if (L.members.empty()) continue;
@@ -166,10 +180,10 @@ void search_particle(std::int32_t p, const Grids& g, const double* x, const doub
           for (std::int64_t k = L.cell_start[cell]; k < L.cell_start[cell + 1]; ++k) {
             std::int32_t q = L.members[k];
             if (m == lp && q <= p) continue;
-            double dx = min_image(x[q] - x[p], dom.length[0], dom.periodic[0]);
-            double dy = min_image(y[q] - y[p], dom.length[1], dom.periodic[1]);
-            double dz = min_image(z[q] - z[p], dom.length[2], dom.periodic[2]);
-            double cut = r[p] + r[q] + skin;
+            double dx = min_image(L.mx[k] - xp, dom.length[0], dom.periodic[0]);
+            double dy = min_image(L.my[k] - yp, dom.length[1], dom.periodic[1]);
+            double dz = min_image(L.mz[k] - zp, dom.length[2], dom.periodic[2]);
+            double cut = rp + L.mr[k] + skin;
             if (dx * dx + dy * dy + dz * dz < cut * cut) emit(q);
           }
         }
@@ -185,25 +199,37 @@ void build_pair_list(std::int64_t n, const double* x, const double* y, const dou
   out.n_particles = n;
   out.skin = skin;
   out.row_start.assign(static_cast<std::size_t>(n + 1), 0);
-  // Two passes (count, then fill) keep the build parallel and its output order fixed.
+  // One search per particle: block b of rows fills its own buffer, and the buffers are
+  // concatenated in block order, so the list is the same for any thread count.
+  const std::int64_t nb = std::max<std::int64_t>(1, std::min<std::int64_t>(n, max_threads()));
+  std::vector<std::vector<std::int32_t>> part(static_cast<std::size_t>(nb));
   TAMP_HOST_PARALLEL_FOR
-  for (std::int64_t p = 0; p < n; ++p) {
-    std::int64_t c = 0;
-    search_particle(static_cast<std::int32_t>(p), g, x, y, z, r, dom, skin,
-                    [&](std::int32_t) { ++c; });
-    out.row_start[p + 1] = c;
+  for (std::int64_t b = 0; b < nb; ++b) {
+    auto& buf = part[static_cast<std::size_t>(b)];
+    buf.reserve(static_cast<std::size_t>(8 * (n / nb + 1)));
+    for (std::int64_t p = n * b / nb; p < n * (b + 1) / nb; ++p) {
+      search_particle(static_cast<std::int32_t>(p), g, x, y, z, r, dom, skin,
+                      [&](std::int32_t q) { buf.push_back(q); });
+      out.row_start[p + 1] = static_cast<std::int64_t>(buf.size());  // block-local for now
+    }
   }
-  for (std::int64_t p = 0; p < n; ++p) out.row_start[p + 1] += out.row_start[p];
-  const std::int64_t npairs = out.row_start[n];
+  std::vector<std::int64_t> offset(static_cast<std::size_t>(nb + 1), 0);
+  for (std::int64_t b = 0; b < nb; ++b)
+    offset[b + 1] = offset[b] + static_cast<std::int64_t>(part[b].size());
+  const std::int64_t npairs = offset[nb];
   out.pair_i.resize(static_cast<std::size_t>(npairs));
   out.pair_j.resize(static_cast<std::size_t>(npairs));
   TAMP_HOST_PARALLEL_FOR
-  for (std::int64_t p = 0; p < n; ++p) {
-    std::int64_t k = out.row_start[p];
-    search_particle(static_cast<std::int32_t>(p), g, x, y, z, r, dom, skin, [&](std::int32_t q) {
-      out.pair_i[k] = static_cast<std::int32_t>(p);
-      out.pair_j[k++] = q;
-    });
+  for (std::int64_t b = 0; b < nb; ++b) {
+    const auto& buf = part[static_cast<std::size_t>(b)];
+    const std::int64_t p0 = n * b / nb, p1 = n * (b + 1) / nb, o = offset[b];
+    std::copy(buf.begin(), buf.end(), out.pair_j.begin() + o);
+    std::int64_t k = o;
+    for (std::int64_t p = p0; p < p1; ++p) {
+      const std::int64_t end = o + out.row_start[p + 1];
+      for (; k < end; ++k) out.pair_i[k] = static_cast<std::int32_t>(p);
+      out.row_start[p + 1] = end;
+    }
   }
   // Transposed index: pairs grouped by their second member, in pair order.
   out.trow_start.assign(static_cast<std::size_t>(n + 1), 0);

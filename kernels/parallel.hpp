@@ -8,6 +8,10 @@
 #include <cstdint>
 #include <vector>
 
+#if defined(_OPENMP)
+#include <omp.h>
+#endif
+
 // TAMP_TARGET_FOR(clauses) marks a hot loop. With TAMP_OFFLOAD it is an OpenMP target region
 // whose map clauses name every array the loop touches: an array already resident on the device
 // (target enter data, see device.hpp) is not copied, one that is not is copied in and out, so
@@ -35,6 +39,15 @@
 namespace tamp {
 
 inline constexpr std::int64_t kReduceBlock = 2048;
+
+// Threads a parallel region would get (1 without OpenMP).
+inline int max_threads() {
+#if defined(_OPENMP)
+  return omp_get_max_threads();
+#else
+  return 1;
+#endif
+}
 
 // Deterministic sum of f(i) over [0, n) for a value type with += (double or small struct).
 template <class T, class F>
