@@ -7,6 +7,7 @@ option(TAMP_MPI "Build the MPI sweep mode (Open MPI)" OFF)
 option(TAMP_TESTS "Build the GoogleTest suite" ON)
 option(TAMP_BENCH "Build the Google Benchmark suite" ON)
 option(TAMP_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
+option(TAMP_FUZZ "Build the libFuzzer harnesses in fuzz/ (clang only; tools/fuzz.sh)" OFF)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -31,9 +32,19 @@ add_compile_options(-ffp-contract=off)
 if(TAMP_NATIVE)
   add_compile_options(-march=native)
 endif()
-if(TAMP_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+# Any undefined behaviour aborts the test that hit it instead of printing and going on.
+if(TAMP_SANITIZE OR TAMP_FUZZ)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+endif()
+if(TAMP_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "TAMP_FUZZ=ON needs clang (libFuzzer), not ${CMAKE_CXX_COMPILER_ID}: "
+            "configure with CC=clang-14 CXX=clang++-14, or use tools/fuzz.sh")
+  endif()
+  # Coverage instrumentation everywhere; only the harnesses link libFuzzer's main().
+  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
 # Git commit for result files.
@@ -109,8 +120,29 @@ if(TAMP_TESTS)
   include(GoogleTest)
   # Tests run side by side under ctest -j: one OpenMP thread each unless a test asks for more,
   # and passive waiting so oversubscribed threads do not spin.
+  set(TAMP_TEST_ENVIRONMENT "OMP_NUM_THREADS=1;OMP_WAIT_POLICY=PASSIVE")
+  if(TAMP_SANITIZE)
+    # libhdf5 mallocs absurd sizes read from damaged files and copes with NULL, as from glibc
+    # (ASan would abort); its own leaks on damaged files are suppressed (tools/lsan.supp).
+    list(APPEND TAMP_TEST_ENVIRONMENT "ASAN_OPTIONS=allocator_may_return_null=1"
+         "LSAN_OPTIONS=suppressions=${CMAKE_SOURCE_DIR}/tools/lsan.supp:print_suppressions=0"
+         "UBSAN_OPTIONS=print_stacktrace=1")
+  endif()
   gtest_discover_tests(tamp_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600
-                       ENVIRONMENT "OMP_NUM_THREADS=1;OMP_WAIT_POLICY=PASSIVE")
+                       ENVIRONMENT "${TAMP_TEST_ENVIRONMENT}")
+endif()
+
+if(TAMP_FUZZ)
+  # One libFuzzer executable per reader, fuzz/fuzz_NAME.cpp -> fuzz_NAME; `fuzzers` builds them all.
+  file(GLOB TAMP_FUZZ_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/fuzz/fuzz_*.cpp)
+  add_custom_target(fuzzers)
+  foreach(source ${TAMP_FUZZ_SOURCES})
+    get_filename_component(name ${source} NAME_WE)
+    add_executable(${name} ${source})
+    target_link_libraries(${name} PRIVATE tamp_runtime)
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+    add_dependencies(fuzzers ${name})
+  endforeach()
 endif()
 
 if(TAMP_BENCH)
