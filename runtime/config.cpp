@@ -15,6 +15,8 @@
 #include <tuple>
 #include <variant>
 
+#include "runtime/utf8.hpp"
+
 namespace tamp {
 namespace {
 
@@ -233,6 +235,8 @@ std::string read(const Key&, const toml::value& v, bool& out) {
 std::string read(const Key& k, const toml::value& v, std::string& out) {
   if (!v.is_string()) return "expected a string, got " + type_name(v);
   const std::string& s = v.as_string().str;
+  // A --set value taken as is can hold any bytes; the config as run is TOML, which is UTF-8.
+  if (!is_utf8(s)) return "must be UTF-8 text";
   if (!k.choices.empty() && std::find(k.choices.begin(), k.choices.end(), s) == k.choices.end()) {
     std::string allowed;
     for (std::size_t i = 0; i < k.choices.size(); ++i)
@@ -314,6 +318,11 @@ std::string first_line(std::string what) {
 }
 
 toml::value parse_toml(const std::string& text, const std::string& source) {
+  // TOML is UTF-8; checked here because toml11 3.7 reads past its buffer on some invalid
+  // sequences (in a literal string, 'x\xff').
+  if (const auto at = invalid_utf8_at(text); at != std::string::npos)
+    fail(source + ":" + std::to_string(1 + std::count(text.begin(), text.begin() + at, '\n')) +
+         ": not UTF-8 text (byte " + std::to_string(at + 1) + ")");
   std::istringstream in(text);
   try {
     return toml::parse(in, source);
@@ -342,6 +351,7 @@ std::string trim(const std::string& s) {
 
 // A --set value is a TOML value when it parses as one, else the text itself as a string.
 toml::value override_value(const std::string& text) {
+  if (!is_utf8(text)) return toml::value(text);  // refused as a string; see parse_toml
   std::istringstream in("v = " + text);
   try {
     const auto doc = toml::parse(in, "--set");
@@ -464,6 +474,15 @@ SweepGrid load_sweep_grid(const std::string& path) {
     }
   }
   if (grid.base_path.empty()) fail(path, "base", "missing (the config file the grid varies)");
+  // Expanding a hostile product (30 axes of 2 values) would exhaust memory before anything runs;
+  // a real sweep of samples of minutes to hours each is far below the limit.
+  std::size_t runs = 1;
+  for (const auto& [key, values] : grid.axes) {
+    if (values.size() > kMaxSweepRuns / runs)
+      fail(path, "grid", "more than " + std::to_string(kMaxSweepRuns) +
+                             " runs (the product of the value lists); split the sweep");
+    runs *= values.size();
+  }
   // A key both fixed and varied, or varied twice, is almost surely a mistake in the grid file.
   for (std::size_t a = 0; a < grid.axes.size(); ++a) {
     const std::string& key = grid.axes[a].first;

@@ -3,6 +3,7 @@
 // beside each member here.
 #pragma once
 #include <array>
+#include <cstddef>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -109,7 +110,9 @@ struct SweepGrid {
   std::vector<std::pair<std::string, std::vector<std::string>>> axes;
 };
 
-// Keys and values of [set] and [grid] are checked against the config schema (same messages).
+// Keys and values of [set] and [grid] are checked against the config schema (same messages);
+// a grid of more than kMaxSweepRuns runs is refused.
+inline constexpr std::size_t kMaxSweepRuns = 10000;
 SweepGrid load_sweep_grid(const std::string& path);
 // Cartesian product: one list of "key=value" overrides per run, fixed first, then one per axis;
 // the last axis varies fastest.

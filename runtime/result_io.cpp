@@ -2,8 +2,12 @@
 
 #include <fcntl.h>
 #include <hdf5.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <numeric>
@@ -11,6 +15,7 @@
 #include <set>
 #include <sstream>
 #include <stdexcept>
+#include <string_view>
 #include <type_traits>
 
 namespace tamp {
@@ -378,49 +383,56 @@ std::optional<std::string> read_root_string(hid_t file, const char* name) {
   return read_string(attr.get(), std::string("root attribute '") + name + "'");
 }
 
-// Creation order where the writer tracked it (tamp does), otherwise name order.
-template <class Iterate>
-std::vector<std::string> names_in_order(Iterate iterate, const std::string& where) {
-  std::vector<std::string> names;
-  if (iterate(H5_INDEX_CRT_ORDER, names) < 0) {
-    names.clear();
-    if (iterate(H5_INDEX_NAME, names) < 0) fail(kCorrupt + " (cannot list " + where + ")");
-  }
-  return names;
-}
+// Names with their creation order, -1 where the file does not track it.
+using Listing = std::vector<std::pair<int64_t, std::string>>;
 
-herr_t collect_attribute(hid_t, const char* name, const H5A_info_t*, void* names) {
+template <class Info>
+herr_t collect_name(hid_t, const char* name, const Info* info, void* listing) {
   try {
-    static_cast<std::vector<std::string>*>(names)->emplace_back(name);
+    static_cast<Listing*>(listing)->emplace_back(info->corder_valid ? info->corder : -1, name);
     return 0;
   } catch (...) {
     return -1;  // exceptions must not cross HDF5's C frames
   }
 }
 
-herr_t collect_link(hid_t, const char* name, const H5L_info_t*, void* names) {
-  try {
-    static_cast<std::vector<std::string>*>(names)->emplace_back(name);
-    return 0;
-  } catch (...) {
-    return -1;
-  }
+// Creation order where the writer tracked it (tamp does), otherwise name order; sorted here
+// from one pass in HDF5's native order. Any other order HDF5 1.10 sorts through a table that it
+// frees with uninitialised entries, and crashes, when a damaged entry stops it half-way.
+template <class Iterate>
+std::vector<std::string> names_in_order(Iterate iterate, const std::string& where) {
+  Listing listing;
+  if (iterate(listing) < 0) fail(kCorrupt + " (cannot list " + where + ")");
+  const bool tracked = std::all_of(listing.begin(), listing.end(),
+                                   [](const auto& entry) { return entry.first >= 0; });
+  if (!tracked)
+    for (auto& entry : listing) entry.first = 0;
+  std::sort(listing.begin(), listing.end());
+  std::vector<std::string> names;
+  for (auto& entry : listing) names.push_back(std::move(entry.second));
+  return names;
 }
 
 std::vector<std::string> attribute_names(hid_t obj, const std::string& where) {
+  // Attributes stored in the object header are listed through such a table in any order; looking
+  // up a name that is not there decodes every attribute message first, without one.
+  if (H5Aexists(obj, "\x01tamp: decode check") < 0)
+    fail(kCorrupt + " (cannot read the attributes of " + where + ")");
   return names_in_order(
-      [obj](H5_index_t index, std::vector<std::string>& names) {
+      [obj](Listing& listing) {
         hsize_t position = 0;
-        return H5Aiterate2(obj, index, H5_ITER_INC, &position, collect_attribute, &names);
+        return H5Aiterate2(obj, H5_INDEX_NAME, H5_ITER_NATIVE, &position,
+                           collect_name<H5A_info_t>, &listing);
       },
       "attributes of " + where);
 }
 
 std::vector<std::string> link_names(hid_t group, const std::string& where) {
   return names_in_order(
-      [group](H5_index_t index, std::vector<std::string>& names) {
+      [group](Listing& listing) {
         hsize_t position = 0;
-        return H5Literate(group, index, H5_ITER_INC, &position, collect_link, &names);
+        return H5Literate(group, H5_INDEX_NAME, H5_ITER_NATIVE, &position, collect_name<H5L_info_t>,
+                          &listing);
       },
       where);
 }
@@ -477,6 +489,55 @@ std::vector<std::pair<std::string, std::vector<double>>> read_columns(hid_t file
   return columns;
 }
 
+// HDF5 1.10 loops forever loading a global heap collection (where variable-length strings live)
+// in which an object does not advance its cursor (a free-space entry of length 0). So before
+// HDF5 reads any, every collection in the file is walked as HDF5 will: "GCOL", version 1, 3
+// bytes, its length, then objects of a 16-byte header (index, 2 bytes; length at 8, 8 bytes)
+// and their length rounded up to 8 bytes; index 0, the free space, spans its length as is.
+// Lengths are taken as 8 bytes, every writer's default. A "GCOL" with an impossible length is
+// no collection (raw data); other damage is for HDF5 to find.
+void check_global_heaps(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY);
+  if (fd < 0) fail("cannot open for reading");
+  struct stat st {};
+  const bool sized = ::fstat(fd, &st) == 0 && st.st_size > 0;
+  const auto size = sized ? static_cast<std::size_t>(st.st_size) : 0;
+  void* map = sized ? ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd, 0) : MAP_FAILED;
+  ::close(fd);
+  if (map == MAP_FAILED) return;  // HDF5 then reports what is wrong
+  const std::string_view bytes(static_cast<const char*>(map), size);
+  const auto number = [&](std::size_t at, int n) {  // little-endian, n bytes
+    std::uint64_t v = 0;
+    for (int k = n - 1; k >= 0; --k) v = v << 8 | static_cast<unsigned char>(bytes[at + k]);
+    return v;
+  };
+  // True when the collection at `at`, `length` bytes long, can be walked to its end.
+  const auto walks = [&](std::size_t at, std::size_t length) {
+    const std::size_t end = at + length;
+    for (std::size_t p = at + 16; p + 16 <= end;) {
+      const std::uint64_t index = number(p, 2), object = number(p + 8, 8), room = end - p;
+      if (object > room) return false;
+      const std::uint64_t need = index > 0 ? 16 + (object + 7) / 8 * 8 : object;
+      if (need == 0 || need > room) return false;
+      p += need;
+    }
+    return true;
+  };
+  constexpr std::string_view signature("GCOL\x01", 5);
+  std::size_t damaged = std::string_view::npos;
+  for (auto at = bytes.find(signature); at != std::string_view::npos && size - at >= 16;
+       at = bytes.find(signature, at + 1)) {
+    const std::uint64_t length = number(at + 8, 8);
+    if (length >= 16 && length <= size - at && !walks(at, length)) {
+      damaged = at;
+      break;
+    }
+  }
+  ::munmap(map, size);
+  if (damaged != std::string_view::npos)
+    fail(kCorrupt + " (damaged global heap collection at byte " + std::to_string(damaged) + ")");
+}
+
 ResultData read_hdf5(const std::string& path, bool with_arrays) {
   std::error_code ec;
   if (!fs::exists(path, ec)) fail("no such file");
@@ -484,6 +545,7 @@ ResultData read_hdf5(const std::string& path, bool with_arrays) {
   const htri_t is_hdf5 = H5Fis_hdf5(path.c_str());
   if (is_hdf5 < 0) fail("cannot open for reading");
   if (is_hdf5 == 0) fail("not a tamp result file (not an HDF5 file)");
+  check_global_heaps(path);
   Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
   // STRONG: closing the file also closes whatever an error path left open.
   H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG);
