@@ -86,4 +86,27 @@ inline double max_squared_displacement(const ParticleStore& ps, const double* x0
   return m;
 }
 
+// Largest squared displacement from the affine map x -> o[a] + s[a] (x0 - o0[a]) imposed since
+// the last rebuild (by the walls, or by a deforming periodic cell): what the rebuild test needs
+// when the whole packing is being squeezed (absolute displacements large, non-affine ones small).
+inline double max_squared_nonaffine_displacement(const ParticleStore& ps, const double* x0,
+                                                 const double* y0, const double* z0,
+                                                 const double o0[3], const double o[3],
+                                                 const double sc[3]) {
+  const std::int64_t n = ps.n;
+  const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
+  const double ox0 = o0[0], oy0 = o0[1], oz0 = o0[2], ox = o[0], oy = o[1], oz = o[2];
+  const double sx = sc[0], sy = sc[1], sz = sc[2];
+  double m = 0.0;
+  TAMP_TARGET_FOR_MAX(m, map(to : x[0:n], y[0:n], z[0:n], x0[0:n], y0[0:n], z0[0:n]))
+  for (std::int64_t i = 0; i < n; ++i) {
+    const double dx = x[i] - (ox + sx * (x0[i] - ox0));
+    const double dy = y[i] - (oy + sy * (y0[i] - oy0));
+    const double dz = z[i] - (oz + sz * (z0[i] - oz0));
+    const double d2 = dx * dx + dy * dy + dz * dz;
+    m = d2 > m ? d2 : m;
+  }
+  return m;
+}
+
 }  // namespace tamp

@@ -100,9 +100,11 @@ Built build_scene(const Config& cfg) {
   }
   s.has_walls = true;
   s.walls.position = {0.0, box[0], 0.0, box[1], 0.0, box[2]};
-  // Automatic skin: 10 % of the smallest radius; quasi-static motion keeps rebuilds rare.
+  // Automatic skin: starts at 0.2 rmin and adapts up to 1.6 rmin, so that fast rattlers (FIRE)
+  // do not force a rebuild every few dozen steps while quasi-static stages keep a thin one.
   const double rmin = *std::min_element(r.begin(), r.end());
   s.skin = cfg.prepare.skin > 0 ? cfg.prepare.skin : 0.2 * rmin;
+  if (cfg.prepare.skin <= 0) s.skin_min = 0.2 * rmin, s.skin_max = 1.6 * rmin;
   s.set_model(ContactModel::Frictionless);
   return b;
 }

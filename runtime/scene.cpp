@@ -60,6 +60,12 @@ void Scene::set_model(ContactModel m) {
 }
 
 void Scene::rebuild() {
+  if (built_ && skin_max > skin_min && skin_min > 0.0) {
+    const std::int64_t lasted = step_count - last_rebuild_step_;
+    if (lasted < 100) skin = std::min(skin * 1.25, skin_max);
+    else if (lasted > 1000) skin = std::max(skin / 1.25, skin_min);
+  }
+  last_rebuild_step_ = step_count;
   // 1. Tangential history, keyed by the user's particle ids so it survives reordering.
   std::vector<History> hist;
   if (built_ && state_tangential_) {
@@ -122,6 +128,7 @@ void Scene::rebuild() {
   y0_ = ps.y;
   z0_ = ps.z;
   walls0_ = walls;
+  rmax_ = -1.0;  // radii may have changed; recomputed when first needed
   built_ = true;
   ++rebuilds;
 }
@@ -196,6 +203,11 @@ void Scene::io(StateIO& a) {
   a("dt", dt);
   a("local_damping", local_damping);
   a("skin", skin);
+  if (a.saving() || a.has("skin_min")) {
+    a("skin_min", skin_min);
+    a("skin_max", skin_max);
+    a("last_rebuild_step", last_rebuild_step_);
+  }
   a("grid.multilevel", grid.multilevel);
   a("grid.level_ratio", grid.level_ratio);
   a("grid.max_levels", grid.max_levels);

@@ -39,6 +39,10 @@ struct Scene {
   double dt = 0.0;          // s
   double local_damping = 0.0;
   double skin = 0.0;        // m, pair-list skin
+  // Adaptive skin (skin_max > skin_min > 0): each rebuild widens the skin by 1.25 when the
+  // list lasted fewer than 100 steps and narrows it when it lasted over 1000, within
+  // [skin_min, skin_max]. Depends on step counts only, so runs stay deterministic.
+  double skin_min = 0.0, skin_max = 0.0;  // m
   GridOptions grid;
   bool simd = true;        // SIMD pair kernel where built (bit-identical to the scalar one)
   std::string simd_isa;    // "sse2" | "avx2" | "avx512f"; empty: the best this CPU has
@@ -80,6 +84,8 @@ struct Scene {
  private:
   AlignedVector<double> x0_, y0_, z0_;
   WallSet walls0_;
+  std::int64_t last_rebuild_step_ = 0;
+  mutable double rmax_ = -1.0;  // largest radius, cached for the rebuild test (< 0: unknown)
   bool built_ = false;
   bool state_tangential_ = false;
   bool attached_ = false;

@@ -85,9 +85,10 @@ TEST(Cli, BadPackingLineNamesFileAndLine) {
 // Regression: a small mixture against its stored result (tests/data/), stored by this build.
 // Same build and machine: the run is deterministic, so the numbers agree to rounding. Another
 // compiler or libm may change the last bits of the generated mixture, and the packing process
-// amplifies them into a different (statistically equivalent) sample: the tolerances are about
-// twice the seed-to-seed scatter of each sample (400 spheres: G0 5 %, e 2 %, CN_m 5 %; 2000
-// spheres, measured over seeds 1-3: G0 2.3 %, e 1.3 %, CN_m 0.3 % -> 5 %, 3 %, 1 %).
+// amplifies them into a different (statistically equivalent) sample. 2000 spheres (seeds 1-3
+// scatter by G0 2.3 %, e 1.3 %, CN_m 0.3 %): tolerances 5 %, 3 %, 1 %, about twice that.
+// 400 spheres (seeds 1-6: G0 5-7 %, e 1.4 %): G0 5 %, e 2 %, CN_m 5 %, tighter than the
+// scatter, so a change of the rebuild schedule or of the physics needs a new stored result.
 struct Golden {
   const char* config;
   const char* golden;
