@@ -1,7 +1,9 @@
 #include "runtime/packing.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -23,13 +25,16 @@ bool parse_doubles(const std::string& s, double* out, int n) {
   std::string extra;
   return !(in >> extra);
 }
-}  // namespace
+std::string number(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
 
-Packing read_packing(const std::string& path) {
-  std::ifstream f(path);
+// The header line "N Lx Ly Lz", checked; the stream is left at the first particle line.
+PackingHeader read_header(std::ifstream& f, const std::string& path) {
   if (!f) throw std::runtime_error(path + ": cannot open packing file");
   std::string line;
-  long lineno = 1;
   if (!std::getline(f, line)) fail(path, 1, "empty file (expected 'N Lx Ly Lz')");
   double head[4];
   if (!parse_doubles(line, head, 4)) fail(path, 1, "expected 'N Lx Ly Lz'");
@@ -38,11 +43,36 @@ Packing read_packing(const std::string& path) {
   for (int a = 1; a < 4; ++a)
     if (!(std::isfinite(head[a]) && head[a] > 0))
       fail(path, 1, "box edge lengths must be positive and finite");
+  PackingHeader h;
+  h.n = static_cast<std::size_t>(head[0]);
+  h.box = {head[1], head[2], head[3]};
+  if (h.n > 50'000'000) fail(path, 1, "particle count N exceeds the supported 5e7");
+  return h;
+}
+}  // namespace
+
+PackingHeader read_packing_header(const std::string& path) {
+  std::ifstream f(path);
+  return read_header(f, path);
+}
+
+Packing read_packing(const std::string& path) {
+  std::ifstream f(path);
+  const PackingHeader h = read_header(f, path);
   Packing p;
-  p.box = {head[1], head[2], head[3]};
-  const auto n = static_cast<std::size_t>(head[0]);
-  if (n > 50'000'000) fail(path, 1, "particle count N exceeds the supported 5e7");
-  p.x.reserve(n), p.y.reserve(n), p.z.reserve(n), p.r.reserve(n);
+  p.box = h.box;
+  const std::size_t n = h.n;
+  // A header may promise more lines than the file holds: reserve no more than its bytes allow
+  // (a particle line is at least 8 bytes, "0 0 0 1\n").
+  std::error_code ec;
+  const auto bytes = std::filesystem::file_size(path, ec);
+  const std::size_t fit = ec ? n : static_cast<std::size_t>(bytes / 8);
+  const std::size_t reserve = std::min(n, fit);
+  p.x.reserve(reserve), p.y.reserve(reserve), p.z.reserve(reserve), p.r.reserve(reserve);
+  const double smallest_edge = std::min({h.box[0], h.box[1], h.box[2]});
+  const char* axis[3] = {"x", "y", "z"};
+  std::string line;
+  long lineno = 1;
   while (std::getline(f, line)) {
     ++lineno;
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
@@ -51,6 +81,16 @@ Packing read_packing(const std::string& path) {
     for (double q : v)
       if (!std::isfinite(q)) fail(path, lineno, "non-finite value");
     if (!(v[3] > 0)) fail(path, lineno, "radius must be positive");
+    if (!(v[3] < 0.5 * smallest_edge))
+      fail(path, lineno, "radius " + number(v[3]) + " m does not fit in the box (half its " +
+                             "smallest edge is " + number(0.5 * smallest_edge) + " m)");
+    // A centre more than one edge outside the box is no periodic image nor a sphere the walls
+    // can hold: a unit mistake or a corrupted line.
+    for (int a = 0; a < 3; ++a)
+      if (!(v[a] >= -h.box[a] && v[a] <= 2.0 * h.box[a]))
+        fail(path, lineno, std::string(axis[a]) + " = " + number(v[a]) +
+                               " m lies more than one box edge outside [0, " +
+                               number(h.box[a]) + "]");
     if (p.r.size() == n) fail(path, lineno, "more particle lines than N = " + std::to_string(n));
     p.x.push_back(v[0]), p.y.push_back(v[1]), p.z.push_back(v[2]), p.r.push_back(v[3]);
   }
