@@ -3,8 +3,10 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cctype>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -217,6 +219,45 @@ TEST(Config, NonFiniteRejected) {
                  {"bad.toml: sample.size_range:", "must be finite"});
   expect_message(parse_error("[sample]\nparticles = inf\n"),
                  {"bad.toml: sample.particles: must be finite"});
+}
+
+// Every numeric key of the schema, not a hand list: config_to_toml writes each key of the table
+// in config.cpp, so a key added there is covered here. Each one refuses nan, inf and -inf (each
+// entry of an array key too), in a file and through --set.
+TEST(Config, NonFiniteRejectedForEveryNumericKey) {
+  std::istringstream all(config_to_toml(Config{}));
+  std::string line, section;
+  int scalars = 0, arrays = 0;
+  while (std::getline(all, line)) {
+    if (line.empty()) continue;
+    if (line.front() == '[') {
+      section = line.substr(1, line.find(']') - 1);
+      continue;
+    }
+    const std::string name = line.substr(0, line.find(" = "));
+    const std::string value = line.substr(line.find(" = ") + 3);
+    const std::string key = section + "." + name;
+    const bool array = value.front() == '[';
+    const char first = array ? value[1] : value[0];
+    if (!(std::isdigit(static_cast<unsigned char>(first)) || first == '-')) continue;  // string, bool
+    (array ? arrays : scalars)++;
+    for (const std::string bad : {"nan", "inf", "-inf", "+nan"}) {
+      const std::vector<std::string> texts =
+          array ? std::vector<std::string>{"[" + bad + ", 1.0]", "[1.0, " + bad + "]"}
+                : std::vector<std::string>{bad};
+      for (const std::string& text : texts) {
+        SCOPED_TRACE(key + " = " + text);
+        expect_message(parse_error("[" + section + "]\n" + name + " = " + text + "\n"),
+                       {"bad.toml: " + key + ":", "must be finite"});
+        expect_message(error_of([&] { parse_config("", "<string>", {key + "=" + text}); }),
+                       {"--set " + key + "=" + text + ": ", "must be finite"});
+      }
+    }
+  }
+  // The table holds 32 numeric keys, one of them an array (sample.size_range) as of this test;
+  // fewer found means the parsing above went wrong, not that the keys went away.
+  EXPECT_GE(scalars, 31);
+  EXPECT_EQ(arrays, 1);
 }
 
 TEST(Config, SyntaxErrorNamesFileAndLine) {
