@@ -14,6 +14,7 @@
 #include <stdexcept>
 
 #include "runtime/measure.hpp"
+#include "runtime/resources.hpp"
 
 namespace tamp {
 
@@ -442,6 +443,19 @@ LinearProbeResult linear_probe(Scene& s, const ProbeSettings& p, const LinearPro
     if (!loaded)
       throw std::runtime_error(std::string("linear probe: axial wall ") + wall_name(w) +
                                " touches no load-bearing particle: the probe has no load path");
+  }
+  {
+    std::int64_t contacts = 0;
+    for (const auto& c : in.pairs)
+      contacts += res.network.index[c.i] >= 0 && res.network.index[c.j] >= 0;
+    const MemoryLimit limit =
+        o.memory_limit > 0 ? MemoryLimit{o.memory_limit, "LinearProbeOptions::memory_limit"}
+                           : machine_memory_limit();
+    check_memory("linear probe: the stiffness matrix of " + std::to_string(res.network.kept) +
+                     " load-bearing particles and " + std::to_string(contacts) + " contacts",
+                 linear_probe_memory(res.network.kept, contacts,
+                                     static_cast<std::int64_t>(in.pairs.size())),
+                 limit, "use probe.method = \"dynamic\"");
   }
   Solution sol = solve(in, res.network.index, res.network.kept);
   // Collective unstable modes (negative pivots) left: remove the particles where they sit

@@ -35,6 +35,9 @@ struct LinearProbeOptions {
   // max_unstable_change; beyond, the probe's load drives an instability and it is refused.
   double max_unstable_force_ratio = 1e-2;
   double max_unstable_change = 1e-3;
+  // Bytes the solve may allocate; <= 0: what the machine allows (runtime/resources.hpp). A solve
+  // estimated above it is refused before assembly.
+  double memory_limit = 0.0;
 };
 
 // Particles that carry load in the linearised probe: recursively drop those with fewer than two

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <numeric>
+#include <sstream>
 #include <stdexcept>
 
 #include "runtime/checkpoint.hpp"
@@ -16,6 +17,7 @@
 #include "runtime/mixture.hpp"
 #include "runtime/packing.hpp"
 #include "runtime/protocol.hpp"
+#include "runtime/resources.hpp"
 #include "runtime/result_io.hpp"
 #include "runtime/scene.hpp"
 
@@ -82,7 +84,22 @@ Built build_scene(const Config& cfg) {
     spec.particles = sc.particles;
     spec.seed = static_cast<std::uint64_t>(sc.seed);
     spec.initial_solid_fraction = sc.initial_solid_fraction;
-    Mixture m = generate_mixture(spec);
+    Mixture m;
+    try {
+      m = generate_mixture(spec);
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error(cfg.source + ": sample: " + e.what());
+    }
+    // Missing the request by the paper's FC step (0.1) is another mixture: too few particles
+    // for the size ratio, as one coarse sphere weighs about psr^3 fines.
+    if (std::fabs(m.achieved_fc - sc.fines_content) > 0.1) {
+      std::ostringstream msg;
+      msg << cfg.source << ": sample.fines_content = " << sc.fines_content
+          << " cannot be reached with sample.particles = " << sc.particles
+          << " at sample.psr = " << sc.psr << " (the closest is " << m.achieved_fc
+          << "); raise sample.particles or lower sample.psr";
+      throw std::runtime_error(msg.str());
+    }
     x = m.x, y = m.y, z = m.z, r = m.radius, frac = m.fraction;
     box = {m.box_edge, m.box_edge, m.box_edge};
     b.achieved_fc = m.achieved_fc;
@@ -342,6 +359,7 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
                             const RunOptions& opt) {
   const auto t0 = std::chrono::steady_clock::now();
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
+  check_run_memory(cfg, machine_memory_limit());  // before anything is read or allocated
   const PrepareSettings ps = prepare_settings(cfg);
   RelaxStage relax(ps);
   CompressStage compress(ps);
