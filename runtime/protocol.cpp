@@ -216,7 +216,8 @@ double convergence_fraction(double ub, double target) {
 }
 }  // namespace
 
-CompressStage::CompressStage(const PrepareSettings& p) : Stage("compress"), p_(p) {
+CompressStage::CompressStage(const PrepareSettings& p)
+    : Stage("compress"), p_(p), watch_(5 * p.check_interval, 10.0 * p.stress_tolerance) {
   servo_.target = p.confining_stress;
   servo_.gain = p.servo_gain;
 }
@@ -239,6 +240,7 @@ bool CompressStage::step(Scene& s, History& h, Progress& pr) {
     if (p_.max_wall_speed <= 0) servo_.v_max = 1e-3 * rmin_ / s.dt;
   }
   servo_.apply(s);
+  watch_.step(servo_commands(s, servo_.active));
   s.step();
   ++timing.steps;
   if ((k + 1) % p_.history_interval == 0) h.record(s, 1, 0.0);
@@ -246,6 +248,9 @@ bool CompressStage::step(Scene& s, History& h, Progress& pr) {
     stability_guard(s);
     const double ub = unbalanced_ratio(s);
     const double se = max_stress_error(s, p_.confining_stress, servo_.active);
+    watch_.check(se);
+    if (watch_.oscillating())
+      throw std::runtime_error(servo_oscillation_message(watch_, s, p_.servo_gain));
     pr.update("compress", s.step_count, ub, se, convergence_fraction(ub, p_.unbalanced_ratio));
     if (ub < p_.unbalanced_ratio && se < p_.stress_tolerance) {
       for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
@@ -264,6 +269,7 @@ bool CompressStage::step(Scene& s, History& h, Progress& pr) {
 void CompressStage::io(StateIO& a) {
   a("compress.v_max", servo_.v_max);
   a("compress.rmin", rmin_);
+  watch_.io(a, "compress.servo_watch");
 }
 
 // ---- FIRE compression ----------------------------------------------------------------------
@@ -419,7 +425,7 @@ void ProbeStage::begin(Scene& s) {
   // Automatic rate: the probe lasts `transit_times` elastic-wave transits of the sample,
   // with the wave speed from a Voigt estimate C11 = (1/V) sum kn l^2 / 5.
   double rate = std::copysign(p_.strain_rate, p_.shear_strain);  // negative: extension
-  if (p_.strain_rate <= 0.0) {
+  {
     double sum = 0.0, solid = 0.0;
     for (std::int64_t q = 0; q < s.list.size(); ++q) {
       if (s.state.fn[q] <= 0.0) continue;
@@ -435,7 +441,8 @@ void ProbeStage::begin(Scene& s) {
     const double c11 = sum / V / 5.0, rho_bulk = s.density * solid / V;
     const double c = std::sqrt(std::max(c11, 1.0) / rho_bulk);
     const double lmax = std::max({L0_[0], L0_[1], L0_[2]});
-    rate = p_.shear_strain / (p_.transit_times * lmax / c);
+    if (p_.strain_rate <= 0.0) rate = p_.shear_strain / (p_.transit_times * lmax / c);
+    res_.transit_times = std::fabs(p_.shear_strain / rate) / (lmax / c);
   }
   res_.strain_rate = rate;
   v_axial_ = 0.5 * rate * L0_[2];
@@ -481,9 +488,12 @@ void ProbeStage::finish(Scene& s) {
   res_.d_sigma1 = 0.5 * (sig1[4] + sig1[5]) - s1_0_;
   res_.G0 = res_.d_sigma1 / (2.0 * res_.gamma);
   res_.G0_contact = (love_weber_stress(s, true)[2][2] - lw0_zz_) / (2.0 * res_.gamma);
-  // Quasi-static: kinetic energy a negligible share of the stored elastic energy, and the two
-  // independent stress measures agree.
-  res_.quasi_static = res_.max_kinetic_ratio < 1e-4 &&
+  // Quasi-static: the probe lasts kMinTransits elastic-wave transits or more (the kinetic
+  // energy stays ~1e-6 of the elastic one up to 30 x the automatic rate, while G0 is already
+  // 17 % high at 16 x: docs/methods.md, "Where methods fail"), kinetic energy a negligible
+  // share of the stored elastic energy, and the two independent stress measures agree.
+  constexpr double kMinTransits = 10.0;
+  res_.quasi_static = res_.transit_times >= kMinTransits && res_.max_kinetic_ratio < 1e-4 &&
                       std::fabs(res_.G0 - res_.G0_contact) < 0.05 * std::fabs(res_.G0);
   res_.timing = timing;
 }
@@ -496,6 +506,7 @@ void ProbeStage::io(StateIO& a) {
   a("probe.v_max", servo_.v_max);
   a("probe.e_el0", e_el0_);
   a("probe.strain_rate", res_.strain_rate);
+  a("probe.transit_times", res_.transit_times);
   a("probe.gamma", res_.gamma);
   a("probe.d_eps1", res_.d_eps1);
   a("probe.d_eps2", res_.d_eps2);

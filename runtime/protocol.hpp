@@ -4,10 +4,12 @@
 #include <array>
 #include <chrono>
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
 #include "runtime/scene.hpp"
+#include "runtime/servo_watch.hpp"
 
 namespace tamp {
 
@@ -108,6 +110,7 @@ class CompressStage : public Stage {
   PrepareSettings p_;
   Servo servo_;
   double rmin_ = 0.0;  // m, smallest radius (automatic wall-speed cap)
+  ServoWatch watch_;    // stops a servo that overcorrects (prepare.servo_gain too high)
 };
 
 // The same end state by FIRE energy minimisation (Bitzek et al. 2006, with the FIRE 2.0
@@ -150,6 +153,9 @@ struct ProbeResult {
   double strain_rate = 0.0;          // 1/s, axial
   double max_kinetic_ratio = 0.0;    // max kinetic / elastic energy during the probe
   double max_unbalanced_ratio = 0.0;
+  // Probe duration in elastic-wave transits of the sample (automatic rate: transit_times);
+  // NaN for the static linear probe.
+  double transit_times = std::numeric_limits<double>::quiet_NaN();
   bool quasi_static = true;
   StageTiming timing;
 };

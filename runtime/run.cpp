@@ -213,6 +213,7 @@ void record_probe(const ProbeResult& pr, nlohmann::json& j) {
   j["probe_strain_rate"] = pr.strain_rate;
   j["probe_max_kinetic_ratio"] = pr.max_kinetic_ratio;
   j["probe_max_unbalanced_ratio"] = pr.max_unbalanced_ratio;
+  j["probe_transit_times"] = pr.transit_times;
   j["probe_quasi_static"] = pr.quasi_static;
 }
 

@@ -492,7 +492,7 @@ void stability_guard(const Scene& s) {
   if (bad >= 1e300) {
     msg << "non-finite particle state at step " << s.step_count
         << ": the integration diverged (likely cause: time step " << s.dt
-        << " s above the critical step)";
+        << " s above the critical step; lower prepare.time_step_safety)";
     throw InstabilityError(msg.str());
   }
   // A dense packing near equilibrium never moves a sphere by a tenth of the smallest radius
@@ -502,7 +502,9 @@ void stability_guard(const Scene& s) {
     msg << "velocity blow-up at step " << s.step_count << ": a particle moved "
         << bad * s.dt / rmin << " of the smallest radius in one step (time step " << s.dt
         << " s, critical estimate " << dtc << " s";
-    msg << (s.dt > dtc ? "; likely cause: time step above critical)" : ")");
+    msg << (s.dt > dtc ? "; likely cause: time step above critical: lower "
+                         "prepare.time_step_safety)"
+                       : ")");
     throw InstabilityError(msg.str());
   }
 }
