@@ -66,6 +66,12 @@ void integrate(ParticleStore& ps, double dt, double alpha) {
   else integrate_kernel<Rotation, false>(ps, dt, alpha);
 }
 
+// Affine map of one coordinate of a periodic cell about its lower corner: p -> lo + f (p - lo).
+inline void affine_map(double* p, std::int64_t n, double lo, double f) {
+  TAMP_TARGET_FOR(map(tofrom : p[0:n]))
+  for (std::int64_t i = 0; i < n; ++i) p[i] = lo + f * (p[i] - lo);
+}
+
 }  // namespace tamp
 
 namespace tamp {

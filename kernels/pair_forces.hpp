@@ -45,13 +45,17 @@ struct PairState {
   }
 };
 
-// Kernel-side view of the periodic box: lengths and flags only.
+// Kernel-side view of the periodic box: lengths, flags and the cell's strain rates.
 struct MinImage {
   double lx, ly, lz;
   bool px, py, pz;
+  double ex, ey, ez;  // 1/s, Domain::rate
+  bool deforming;     // any rate non-zero: relative velocities gain the mean flow's part
   explicit MinImage(const Domain& d)
       : lx(d.length[0]), ly(d.length[1]), lz(d.length[2]),
-        px(d.periodic[0]), py(d.periodic[1]), pz(d.periodic[2]) {}
+        px(d.periodic[0]), py(d.periodic[1]), pz(d.periodic[2]),
+        ex(d.rate[0]), ey(d.rate[1]), ez(d.rate[2]),
+        deforming(d.rate[0] != 0.0 || d.rate[1] != 0.0 || d.rate[2] != 0.0) {}
 };
 
 // Computes the force of pairs [p_begin, p_end) and, for Mindlin models, advances their
@@ -112,7 +116,8 @@ void pair_forces_range(std::int64_t p_begin, std::int64_t p_end, const PairList&
     double m_eff = 0.0;
     if constexpr (Viscous) m_eff = 1.0 / (im[i] + im[j]);
     if constexpr (Viscous) {
-      const double vn = (vx[j] - vx[i]) * nx + (vy[j] - vy[i]) * ny + (vz[j] - vz[i]) * nz;
+      double vn = (vx[j] - vx[i]) * nx + (vy[j] - vy[i]) * ny + (vz[j] - vz[i]) * nz;
+      if (box.deforming) vn += box.ex * dx * nx + box.ey * dy * ny + box.ez * dz * nz;
       fn -= 2.0 * beta_n * std::sqrt(m_eff * two_estar * sq) * vn;  // approaching: vn < 0
     }
     double Fx = -fn * nx, Fy = -fn * ny, Fz = -fn * nz;
@@ -124,6 +129,11 @@ void pair_forces_range(std::int64_t p_begin, std::int64_t p_end, const PairList&
       double ux = vx[j] - vx[i] - (wsy * nz - wsz * ny);
       double uy = vy[j] - vy[i] - (wsz * nx - wsx * nz);
       double uz = vz[j] - vz[i] - (wsx * ny - wsy * nx);
+      if (box.deforming) {  // the cell's mean flow: relative velocity rate_a l_a
+        ux += box.ex * dx;
+        uy += box.ey * dy;
+        uz += box.ez * dz;
+      }
       const double un = ux * nx + uy * ny + uz * nz;
       ux -= un * nx;
       uy -= un * ny;

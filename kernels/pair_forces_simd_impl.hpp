@@ -85,6 +85,11 @@ std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
              (wsz * nx - wsx * nz);
       B uz = make_batch<B>([&](std::size_t l) { return vz[J[l]] - vz[I[l]]; }, Lanes{}) -
              (wsx * ny - wsy * nx);
+      if (box.deforming) {
+        ux = ux + B(box.ex) * dx;
+        uy = uy + B(box.ey) * dy;
+        uz = uz + B(box.ez) * dz;
+      }
       const B un = ux * nx + uy * ny + uz * nz;
       ux = ux - un * nx;
       uy = uy - un * ny;

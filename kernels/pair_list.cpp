@@ -97,7 +97,7 @@ Grids make_grids(std::int64_t n, const double* x, const double* y, const double*
         if (!empty) c[d] = std::max(1.0, std::floor(ext / cell));  // NaN extent: 1
         if (dom.periodic[d] && ext < 2.0 * (2.0 * rmax + skin))
           throw std::runtime_error("periodic box edge " + std::to_string(ext) +
-                                   " m is smaller than twice the cut-off " +
+                                   " m is smaller than twice the cut-off 2 r_max + skin = " +
                                    std::to_string(2.0 * rmax + skin) + " m");
         total *= c[d];
       }

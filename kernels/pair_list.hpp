@@ -24,6 +24,10 @@ struct Domain {
   std::array<bool, 3> periodic{false, false, false};
   std::array<double, 3> lo{0, 0, 0};  // periodic: the cell [lo, lo + length)
   std::array<double, 3> length{0, 0, 0};
+  // Edge strain rates of a deforming periodic cell, 1/s: the mean flow is v_a = rate_a (x_a -
+  // lo_a), which Scene::step applies to positions affinely; particle velocities are the
+  // fluctuations about it, and a contact's relative velocity gains rate_a l_a (l the branch).
+  std::array<double, 3> rate{0, 0, 0};
 };
 
 struct PairList {

@@ -36,9 +36,23 @@ std::uint64_t pair_key(std::int32_t a, std::int32_t b) {
 }  // namespace
 
 double Scene::volume() const {
-  double v = 1.0;
-  for (int a = 0; a < 3; ++a) v *= domain.periodic[a] ? domain.length[a] : walls.length(a);
-  return v;
+  const auto l = box_lengths();
+  return l[0] * l[1] * l[2];
+}
+
+std::array<double, 3> Scene::box_lengths() const {
+  std::array<double, 3> l{};
+  for (int a = 0; a < 3; ++a) l[a] = domain.periodic[a] ? domain.length[a] : walls.length(a);
+  return l;
+}
+
+void Scene::deform_cell(const std::array<double, 3>& factor) {
+  double* pos[3] = {ps.x.data(), ps.y.data(), ps.z.data()};
+  for (int a = 0; a < 3; ++a) {
+    if (!domain.periodic[a] || factor[a] == 1.0) continue;
+    affine_map(pos[a], ps.n, domain.lo[a], factor[a]);
+    domain.length[a] *= factor[a];
+  }
 }
 
 void Scene::zero_velocities() {
@@ -64,6 +78,15 @@ void Scene::rebuild() {
     const std::int64_t lasted = step_count - last_rebuild_step_;
     if (lasted < 100) skin = std::min(skin * 1.25, skin_max);
     else if (lasted > 1000) skin = std::max(skin / 1.25, skin_min);
+  }
+  // A periodic cell bounds the skin: the pair list needs edges of 2 (2 r_max + skin), and a
+  // stress-controlled cell shrinks (a smaller skin costs rebuilds, never contacts).
+  if (domain.periodic[0] || domain.periodic[1] || domain.periodic[2]) {
+    const double rmax =
+        ps.n > 0 ? *std::max_element(ps.radius.begin(), ps.radius.begin() + ps.n) : 0.0;
+    for (int a = 0; a < 3; ++a)
+      if (domain.periodic[a]) skin = std::min(skin, 0.5 * domain.length[a] - 2.0 * rmax);
+    skin = std::max(skin, 0.0);
   }
   last_rebuild_step_ = step_count;
   // 1. Tangential history, keyed by the user's particle ids so it survives reordering.
@@ -128,6 +151,7 @@ void Scene::rebuild() {
   y0_ = ps.y;
   z0_ = ps.z;
   walls0_ = walls;
+  length0_ = domain.length;
   rmax_ = -1.0;  // radii may have changed; recomputed when first needed
   built_ = true;
   ++rebuilds;
@@ -141,6 +165,27 @@ bool Scene::needs_rebuild() const {
     for (int k = 0; k < 6; ++k)
       wmax = std::max(wmax, std::fabs(walls.position[k] - walls0_.position[k]));
   return std::max(std::sqrt(d2), wmax) > 0.5 * skin;
+}
+
+bool Scene::rebuild_due() const {
+  if (!built_ || x0_.size() != ps.x.size() || domain.length == length0_) return needs_rebuild();
+  if (has_walls && needs_rebuild()) return true;
+  // The cell deformed since the last rebuild: split each displacement into the cell's affine
+  // map x -> lo + s (x0 - lo), s = L / L0 per periodic axis, and the rest w. A pair outside
+  // the list was apart by |r0| >= ri + rj + skin in every image, and each image is now at
+  // s r0 + (w_j - w_i) (the map moves images with the cell), so no pair outside the list can
+  // touch while 2 max|w| + (1 - s_min) (2 rmax + skin) <= skin.
+  double o[3], sc[3], smin = 1.0;
+  for (int a = 0; a < 3; ++a) {
+    o[a] = domain.periodic[a] ? domain.lo[a] : 0.0;
+    sc[a] = domain.periodic[a] ? domain.length[a] / length0_[a] : 1.0;
+    smin = std::min(smin, sc[a]);
+  }
+  if (rmax_ < 0.0)
+    rmax_ = ps.n > 0 ? *std::max_element(ps.radius.begin(), ps.radius.end()) : 0.0;
+  const double w = std::sqrt(
+      max_squared_nonaffine_displacement(ps, x0_.data(), y0_.data(), z0_.data(), o, o, sc));
+  return 2.0 * w + (1.0 - smin) * (2.0 * rmax_ + skin) > skin;
 }
 
 template <class F>
@@ -185,6 +230,10 @@ void Scene::io(StateIO& a) {
   a("domain.periodic", domain.periodic);
   a("domain.lo", domain.lo);
   a("domain.length", domain.length);
+  // Checkpoints written before the deforming cell have a fixed one.
+  if (a.saving() || a.has("domain.rate")) a("domain.rate", domain.rate);
+  if (a.saving() || a.has("length0")) a("length0", length0_);
+  else length0_ = domain.length;
   a("has_walls", has_walls);
   a("walls.position", walls.position);
   a("walls.velocity", walls.velocity);
@@ -274,7 +323,7 @@ void Scene::compute_forces() {
 }
 
 void Scene::step() {
-  if (needs_rebuild()) {
+  if (rebuild_due()) {
     const bool was_attached = attached_;
     device_detach();
     rebuild();
@@ -285,6 +334,8 @@ void Scene::step() {
   else integrate<false>(ps, dt, local_damping);
   if (has_walls)
     for (int k = 0; k < 6; ++k) walls.position[k] += walls.velocity[k] * dt;
+  if (domain.rate != std::array<double, 3>{})
+    deform_cell({1.0 + domain.rate[0] * dt, 1.0 + domain.rate[1] * dt, 1.0 + domain.rate[2] * dt});
   ++step_count;
   time += dt;
 }

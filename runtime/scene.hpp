@@ -63,9 +63,16 @@ struct Scene {
   void set_model(ContactModel m);
   // Contact forces and torques at the current positions (pairs, then walls).
   void compute_forces();
-  // One time step: rebuild if needed, forces, integration, wall motion.
+  // One time step: rebuild if needed, forces, integration, wall and cell motion.
   void step();
   bool needs_rebuild() const;
+  // needs_rebuild(), and for a periodic cell that changed since the last rebuild a test that
+  // separates its affine map from the particles' own motion. Callers use this one.
+  bool rebuild_due() const;
+  // Maps the periodic axes affinely about domain.lo: length_a *= factor_a and every particle's
+  // x_a -> lo_a + factor_a (x_a - lo_a), so a cell deformation is homogeneous (velocities, the
+  // fluctuations about the mean flow, are kept). Non-periodic axes are left alone.
+  void deform_cell(const std::array<double, 3>& factor);
   // OpenMP offload: keep particle, pair and wall arrays resident on the device from attach to
   // detach (rebuilds in between detach and re-attach around the host-side list build). Host
   // code must not read or write the arrays while attached. No-ops on the host build.
@@ -79,11 +86,16 @@ struct Scene {
 
   bool tangential() const { return model != ContactModel::Frictionless; }
   double volume() const;  // box volume from the walls and periodic lengths, m^3
+  std::array<double, 3> box_lengths() const;  // m, per axis: the cell's edge or the walls' gap
+  bool periodic_cell() const {  // a periodic cell on every axis, no walls
+    return !has_walls && domain.periodic[0] && domain.periodic[1] && domain.periodic[2];
+  }
   void zero_velocities();
 
  private:
   AlignedVector<double> x0_, y0_, z0_;
   WallSet walls0_;
+  std::array<double, 3> length0_{};  // domain.length at the last rebuild
   std::int64_t last_rebuild_step_ = 0;
   mutable double rmax_ = -1.0;  // largest radius, cached for the rebuild test (< 0: unknown)
   bool built_ = false;
