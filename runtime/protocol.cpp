@@ -17,6 +17,11 @@ namespace tamp {
 void History::record(const Scene& s, int stage, double gamma) {
   const auto ws = wall_stresses(s);
   const Mat3 lw = s.has_walls ? Mat3{} : love_weber_stress(s, false);
+  // A periodic cell's faces stand in the wall columns: lo and lo + length per axis.
+  std::array<double, 6> faces = s.walls.position;
+  if (s.periodic_cell())
+    for (int a = 0; a < 3; ++a)
+      faces[2 * a] = s.domain.lo[a], faces[2 * a + 1] = s.domain.lo[a] + s.domain.length[a];
   const double row[16] = {static_cast<double>(s.step_count),
                           s.time,
                           static_cast<double>(stage),
@@ -26,12 +31,12 @@ void History::record(const Scene& s, int stage, double gamma) {
                           s.has_walls ? 0.5 * (ws[4] + ws[5]) : lw[2][2],
                           unbalanced_ratio(s),
                           kinetic_energy(s),
-                          s.walls.position[0],
-                          s.walls.position[1],
-                          s.walls.position[2],
-                          s.walls.position[3],
-                          s.walls.position[4],
-                          s.walls.position[5],
+                          faces[0],
+                          faces[1],
+                          faces[2],
+                          faces[3],
+                          faces[4],
+                          faces[5],
                           gamma};
   for (int k = 0; k < 16; ++k) columns[k].push_back(row[k]);
 }
@@ -100,6 +105,57 @@ void Servo::apply(Scene& s) const {
   }
 }
 
+CellResponse cell_response(const Scene& s) {
+  struct Sum6 {
+    double m[6] = {};
+    Sum6& operator+=(const Sum6& o) {
+      for (int k = 0; k < 6; ++k) m[k] += o.m[k];
+      return *this;
+    }
+  };
+  const ParticleStore& ps = s.ps;
+  const PairState& st = s.state;
+  const MinImage box(s.domain);
+  const bool tangential = s.tangential();
+  const Sum6 t = block_sum<Sum6>(s.list.size(), [&](std::int64_t p) {
+    Sum6 r;
+    if (st.fn[p] <= 0.0) return r;
+    const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
+    const double l[3] = {min_image(ps.x[j] - ps.x[i], box.lx, box.px),
+                         min_image(ps.y[j] - ps.y[i], box.ly, box.py),
+                         min_image(ps.z[j] - ps.z[i], box.lz, box.pz)};
+    const double f[3] = {-st.fx[p], -st.fy[p], -st.fz[p]};  // force on j
+    const double d = std::sqrt(l[0] * l[0] + l[1] * l[1] + l[2] * l[2]);
+    const double ov = ps.radius[i] + ps.radius[j] - d;
+    double kn = 0.0, kt = 0.0;
+    if (ov > 0.0) {  // the forces are a step old: the pair may have just separated
+      const double reff = effective_radius(ps.radius[i], ps.radius[j]);
+      kn = hertz_normal_stiffness(s.material, reff, ov);
+      if (tangential) kt = mindlin_tangential_stiffness(s.material, reff, ov);
+    }
+    for (int a = 0; a < 3; ++a) {
+      const double na2 = l[a] * l[a] / (d * d);
+      r.m[a] = f[a] * l[a];
+      r.m[3 + a] = (kn * na2 + kt * (1.0 - na2)) * l[a] * l[a];
+    }
+    return r;
+  });
+  const double v = s.volume();
+  CellResponse out;
+  for (int a = 0; a < 3; ++a) out.stress[a] = t.m[a] / v, out.stiffness[a] = t.m[3 + a] / v;
+  return out;
+}
+
+void CellServo::apply(Scene& s) const {
+  const CellResponse c = cell_response(s);
+  for (int a = 0; a < 3; ++a) {
+    if (!active[a]) continue;
+    double rate = -rate_max;  // extension positive; a cell carrying nothing shrinks at full rate
+    if (c.stiffness[a] > 0.0) rate = gain * (c.stress[a] - target) / (c.stiffness[a] * s.dt);
+    s.domain.rate[a] = std::clamp(rate, -rate_max, rate_max);
+  }
+}
+
 namespace {
 double min_radius(const Scene& s) {
   double rmin = 1e300;
@@ -130,9 +186,18 @@ namespace {
 double elapsed_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
+// Over the walls in `which`; for a periodic cell over the axes of those walls, from the cell's
+// Love-Weber stress.
 double max_stress_error(const Scene& s, double target, const std::array<bool, 6>& which) {
-  const auto sig = wall_stresses(s);
   double e = 0.0;
+  if (s.periodic_cell()) {
+    const Mat3 lw = love_weber_stress(s, false);
+    for (int a = 0; a < 3; ++a)
+      if (which[2 * a] || which[2 * a + 1])
+        e = std::max(e, std::fabs(lw[a][a] - target) / target);
+    return e;
+  }
+  const auto sig = wall_stresses(s);
   for (int w = 0; w < 6; ++w)
     if (which[w]) e = std::max(e, std::fabs(sig[w] - target) / target);
   return e;
@@ -186,6 +251,7 @@ void RelaxStage::begin(Scene& s) {
   s.set_model(ContactModel::Frictionless);
   s.local_damping = p_.local_damping;
   for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
+  s.domain.rate = {};
   s.rebuild();
   s.compute_forces();
 }
@@ -218,8 +284,16 @@ double convergence_fraction(double ub, double target) {
 
 CompressStage::CompressStage(const PrepareSettings& p)
     : Stage("compress"), p_(p), watch_(5 * p.check_interval, 10.0 * p.stress_tolerance) {
-  servo_.target = p.confining_stress;
-  servo_.gain = p.servo_gain;
+  servo_.target = cell_servo_.target = p.confining_stress;
+  servo_.gain = cell_servo_.gain = p.servo_gain;
+}
+
+void CompressStage::set_speed_cap(const Scene& s) {
+  // Automatic: a wall moves at most 1e-3 of the smallest radius per step. A cell edge strains
+  // at most as fast as a pair of opposite walls at that speed.
+  servo_.v_max = p_.max_wall_speed > 0 ? p_.max_wall_speed : 1e-3 * rmin_ / s.dt;
+  const auto L = s.box_lengths();
+  cell_servo_.rate_max = 2.0 * servo_.v_max / std::max({L[0], L[1], L[2]});
 }
 
 void CompressStage::begin(Scene& s) {
@@ -228,18 +302,18 @@ void CompressStage::begin(Scene& s) {
   if (s.list.n_particles != s.ps.n) s.rebuild();
   s.compute_forces();
   update_time_step(s, p_.time_step_safety, p_.confining_stress);
-  // Automatic speed cap: a wall moves at most 1e-3 of the smallest radius per step.
   rmin_ = min_radius(s);
-  servo_.v_max = p_.max_wall_speed > 0 ? p_.max_wall_speed : 1e-3 * rmin_ / s.dt;
+  set_speed_cap(s);
 }
 
 bool CompressStage::step(Scene& s, History& h, Progress& pr) {
   const long k = timing.steps;
   if (k % p_.check_interval == 0) {
     update_time_step(s, p_.time_step_safety, p_.confining_stress);
-    if (p_.max_wall_speed <= 0) servo_.v_max = 1e-3 * rmin_ / s.dt;
+    set_speed_cap(s);
   }
-  servo_.apply(s);
+  if (s.periodic_cell()) cell_servo_.apply(s);
+  else servo_.apply(s);
   watch_.step(servo_commands(s, servo_.active));
   s.step();
   ++timing.steps;
@@ -254,6 +328,7 @@ bool CompressStage::step(Scene& s, History& h, Progress& pr) {
     pr.update("compress", s.step_count, ub, se, convergence_fraction(ub, p_.unbalanced_ratio));
     if (ub < p_.unbalanced_ratio && se < p_.stress_tolerance) {
       for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
+      s.domain.rate = {};
       return true;
     }
   }
@@ -261,7 +336,8 @@ bool CompressStage::step(Scene& s, History& h, Progress& pr) {
   std::ostringstream msg;
   msg << "preparation did not reach equilibrium within prepare.max_steps = " << p_.max_steps
       << " steps (unbalanced ratio " << unbalanced_ratio(s) << " vs " << p_.unbalanced_ratio
-      << ", wall stress error " << max_stress_error(s, p_.confining_stress, servo_.active)
+      << ", " << (s.periodic_cell() ? "cell" : "wall") << " stress error "
+      << max_stress_error(s, p_.confining_stress, servo_.active)
       << " vs " << p_.stress_tolerance << ")";
   throw std::runtime_error(msg.str());
 }
@@ -270,6 +346,7 @@ void CompressStage::io(StateIO& a) {
   a("compress.v_max", servo_.v_max);
   a("compress.rmin", rmin_);
   watch_.io(a, "compress.servo_watch");
+  if (a.saving() || a.has("compress.rate_max")) a("compress.rate_max", cell_servo_.rate_max);
 }
 
 // ---- FIRE compression ----------------------------------------------------------------------
@@ -294,7 +371,7 @@ void FireStage::begin(Scene& s) {
   // Summed once, in the store order of the stage's start: a resumed run loads it.
   double total_mass = 0.0;
   for (std::int64_t i = 0; i < s.ps.n; ++i) total_mass += 1.0 / s.ps.inv_mass[i];
-  wall_mass_ = total_mass / 6.0;
+  wall_mass_ = total_mass / (s.periodic_cell() ? 12.0 : 6.0);
 }
 
 bool FireStage::step(Scene& s, History& h, Progress& pr) {
@@ -304,7 +381,7 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
   double& alpha = alpha_;
   double& dt = dt_;
   if (k > 0) {
-    if (s.needs_rebuild()) s.rebuild();
+    if (s.rebuild_due()) s.rebuild();
     s.compute_forces();
   }
   if (k % p_.check_interval == 0) {
@@ -312,9 +389,29 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
     dt_max_ = s.dt;
     dt = std::min(dt, dt_max_);
   }
-  const auto fw = wall_forces_total(s);
-  std::array<double, 6> gw{};  // generalised wall forces, outward
-  for (int w = 0; w < 6; ++w) gw[w] = fw[w] - p_.confining_stress * s.walls.area(w);
+  // Boundary degrees of freedom: six walls, or a periodic cell's three edges.
+  const bool cell = s.periodic_cell();
+  const int nb = cell ? 3 : 6;
+  std::array<double, 6> gw{};  // generalised forces, outward
+  if (cell) {
+    const Mat3 lw = love_weber_stress(s, false);
+    const double V = s.volume();
+    for (int a = 0; a < 3; ++a)
+      gw[a] = V / s.domain.length[a] * (lw[a][a] - p_.confining_stress);
+  } else {
+    const auto fw = wall_forces_total(s);
+    for (int w = 0; w < 6; ++w) gw[w] = fw[w] - p_.confining_stress * s.walls.area(w);
+  }
+  // Moves the boundary outward by h[k] (walls: positions; cell: edge lengths, affinely).
+  const auto move_boundary = [&](const std::array<double, 6>& h) {
+    if (cell) {
+      std::array<double, 3> f{};
+      for (int a = 0; a < 3; ++a) f[a] = 1.0 + h[a] / s.domain.length[a];
+      s.deform_cell(f);
+    } else {
+      for (int w = 0; w < 6; ++w) s.walls.position[w] += (w % 2 == 0 ? -1.0 : 1.0) * h[w];
+    }
+  };
   struct Acc {
     double p = 0, v2 = 0, a2 = 0;
     Acc& operator+=(const Acc& o) { p += o.p, v2 += o.v2, a2 += o.a2; return *this; }
@@ -327,7 +424,7 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
   });
   const double wall_mass = wall_mass_;
   std::array<double, 6>& wv = wv_;
-  for (int w = 0; w < 6; ++w) {
+  for (int w = 0; w < nb; ++w) {
     acc.p += gw[w] * wv[w];
     acc.v2 += wv[w] * wv[w];
     acc.a2 += gw[w] * gw[w] / (wall_mass * wall_mass);
@@ -341,7 +438,7 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
       q.vy[i] = (1 - alpha) * q.vy[i] + mix * im * q.fy[i];
       q.vz[i] = (1 - alpha) * q.vz[i] + mix * im * q.fz[i];
     }
-    for (int w = 0; w < 6; ++w) wv[w] = (1 - alpha) * wv[w] + mix * gw[w] / wall_mass;
+    for (int w = 0; w < nb; ++w) wv[w] = (1 - alpha) * wv[w] + mix * gw[w] / wall_mass;
     if (++n_pos_ > kFireNMin) {
       dt = std::min(dt * kFireInc, dt_max_);
       alpha *= kFireAlphaDec;
@@ -356,10 +453,9 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
       q.x[i] -= 0.5 * dt * q.vx[i], q.y[i] -= 0.5 * dt * q.vy[i], q.z[i] -= 0.5 * dt * q.vz[i];
       q.vx[i] = q.vy[i] = q.vz[i] = 0.0;
     }
-    for (int w = 0; w < 6; ++w) {
-      s.walls.position[w] -= (w % 2 == 0 ? -1.0 : 1.0) * 0.5 * dt * wv[w];
-      wv[w] = 0.0;
-    }
+    std::array<double, 6> back{};
+    for (int w = 0; w < nb; ++w) back[w] = -0.5 * dt * wv[w], wv[w] = 0.0;
+    move_boundary(back);
   }
   // Semi-implicit Euler.
   TAMP_HOST_PARALLEL_FOR
@@ -368,10 +464,12 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
     q.vx[i] += a * q.fx[i], q.vy[i] += a * q.fy[i], q.vz[i] += a * q.fz[i];
     q.x[i] += dt * q.vx[i], q.y[i] += dt * q.vy[i], q.z[i] += dt * q.vz[i];
   }
-  for (int w = 0; w < 6; ++w) {
+  std::array<double, 6> ahead{};
+  for (int w = 0; w < nb; ++w) {
     wv[w] += dt * gw[w] / wall_mass;
-    s.walls.position[w] += (w % 2 == 0 ? -1.0 : 1.0) * dt * wv[w];
+    ahead[w] = dt * wv[w];
   }
+  move_boundary(ahead);
   s.dt = dt;
   ++s.step_count;
   s.time += dt;
@@ -385,6 +483,7 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
     if (ub < p_.unbalanced_ratio && se < p_.stress_tolerance) {
       s.zero_velocities();
       for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
+      s.domain.rate = {};
       update_time_step(s, p_.time_step_safety, p_.confining_stress);
       return true;
     }
@@ -409,8 +508,9 @@ void FireStage::io(StateIO& a) {
 
 ProbeStage::ProbeStage(const ProbeSettings& p) : Stage("probe"), p_(p) {
   servo_.active = {true, true, true, true, false, false};
-  servo_.target = p.confining_stress;
-  servo_.gain = p.servo_gain;
+  cell_servo_.active = {true, true, false};
+  servo_.target = cell_servo_.target = p.confining_stress;
+  servo_.gain = cell_servo_.gain = p.servo_gain;
 }
 
 void ProbeStage::begin(Scene& s) {
@@ -418,20 +518,23 @@ void ProbeStage::begin(Scene& s) {
   s.set_model(p_.sliding ? ContactModel::MindlinSliding : ContactModel::MindlinNoSlip);
   s.local_damping = p_.local_damping;
   s.compute_forces();
-  L0_ = {s.walls.length(0), s.walls.length(1), s.walls.length(2)};
+  const bool cell = s.periodic_cell();
+  L0_ = s.box_lengths();
   const auto sig0 = wall_stresses(s);
-  s1_0_ = 0.5 * (sig0[4] + sig0[5]);
   lw0_zz_ = love_weber_stress(s, true)[2][2];
+  s1_0_ = cell ? lw0_zz_ : 0.5 * (sig0[4] + sig0[5]);
   // Automatic rate: the probe lasts `transit_times` elastic-wave transits of the sample,
   // with the wave speed from a Voigt estimate C11 = (1/V) sum kn l^2 / 5.
   double rate = std::copysign(p_.strain_rate, p_.shear_strain);  // negative: extension
   {
     double sum = 0.0, solid = 0.0;
+    const MinImage box(s.domain);
     for (std::int64_t q = 0; q < s.list.size(); ++q) {
       if (s.state.fn[q] <= 0.0) continue;
       const std::int32_t i = s.list.pair_i[q], j = s.list.pair_j[q];
-      const double dx = s.ps.x[j] - s.ps.x[i], dy = s.ps.y[j] - s.ps.y[i],
-                   dz = s.ps.z[j] - s.ps.z[i];
+      const double dx = min_image(s.ps.x[j] - s.ps.x[i], box.lx, box.px),
+                   dy = min_image(s.ps.y[j] - s.ps.y[i], box.ly, box.py),
+                   dz = min_image(s.ps.z[j] - s.ps.z[i], box.lz, box.pz);
       const double d = std::sqrt(dx * dx + dy * dy + dz * dz);
       const double ov = s.ps.radius[i] + s.ps.radius[j] - d;
       sum += hertz_normal_stiffness(s.material, effective_radius(s.ps.radius[i], s.ps.radius[j]), ov) * d * d;
@@ -447,19 +550,26 @@ void ProbeStage::begin(Scene& s) {
   res_.strain_rate = rate;
   v_axial_ = 0.5 * rate * L0_[2];
   servo_.v_max = 10.0 * std::fabs(v_axial_) + 1e-12;
-  s.walls.velocity[4] = v_axial_;
-  s.walls.velocity[5] = -v_axial_;
+  cell_servo_.rate_max = 10.0 * std::fabs(rate);
+  if (cell) {
+    s.domain.rate[2] = -rate;  // compression shortens Lz
+  } else {
+    s.walls.velocity[4] = v_axial_;
+    s.walls.velocity[5] = -v_axial_;
+  }
   e_el0_ = elastic_energy(s);
 }
 
 bool ProbeStage::step(Scene& s, History& h, Progress& pr) {
   const long k = timing.steps;
-  servo_.apply(s);
+  if (s.periodic_cell()) cell_servo_.apply(s);
+  else servo_.apply(s);
   s.step();
   ++timing.steps;
-  const double e1 = -(s.walls.length(2) - L0_[2]) / L0_[2];
-  const double e2 = -(s.walls.length(0) - L0_[0]) / L0_[0];
-  const double e3 = -(s.walls.length(1) - L0_[1]) / L0_[1];
+  const auto L = s.box_lengths();
+  const double e1 = -(L[2] - L0_[2]) / L0_[2];
+  const double e2 = -(L[0] - L0_[0]) / L0_[0];
+  const double e3 = -(L[1] - L0_[1]) / L0_[1];
   res_.gamma = e1 - 0.5 * (e2 + e3);
   res_.d_eps1 = e1, res_.d_eps2 = e2, res_.d_eps3 = e3;
   const bool finished =
@@ -478,23 +588,28 @@ bool ProbeStage::step(Scene& s, History& h, Progress& pr) {
   }
   if (timing.steps < p_.max_steps) return false;
   for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
+  s.domain.rate = {};
   throw std::runtime_error("probe did not reach probe.shear_strain within probe.max_steps = " +
                            std::to_string(p_.max_steps) + " steps");
 }
 
 void ProbeStage::finish(Scene& s) {
   for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
+  s.domain.rate = {};
+  const bool cell = s.periodic_cell();
   const auto sig1 = wall_stresses(s);
-  res_.d_sigma1 = 0.5 * (sig1[4] + sig1[5]) - s1_0_;
+  const double lw_zz = love_weber_stress(s, true)[2][2];
+  res_.d_sigma1 = (cell ? lw_zz : 0.5 * (sig1[4] + sig1[5])) - s1_0_;
   res_.G0 = res_.d_sigma1 / (2.0 * res_.gamma);
-  res_.G0_contact = (love_weber_stress(s, true)[2][2] - lw0_zz_) / (2.0 * res_.gamma);
+  res_.G0_contact = (lw_zz - lw0_zz_) / (2.0 * res_.gamma);
   // Quasi-static: the probe lasts kMinTransits elastic-wave transits or more (the kinetic
   // energy stays ~1e-6 of the elastic one up to 30 x the automatic rate, while G0 is already
   // 17 % high at 16 x: docs/methods.md, "Where methods fail"), kinetic energy a negligible
-  // share of the stored elastic energy, and the two independent stress measures agree.
+  // share of the stored elastic energy, and the two independent stress measures agree (a
+  // periodic cell has only the contact stress).
   constexpr double kMinTransits = 10.0;
   res_.quasi_static = res_.transit_times >= kMinTransits && res_.max_kinetic_ratio < 1e-4 &&
-                      std::fabs(res_.G0 - res_.G0_contact) < 0.05 * std::fabs(res_.G0);
+                      (cell || std::fabs(res_.G0 - res_.G0_contact) < 0.05 * std::fabs(res_.G0));
   res_.timing = timing;
 }
 
@@ -504,6 +619,7 @@ void ProbeStage::io(StateIO& a) {
   a("probe.lw0_zz", lw0_zz_);
   a("probe.v_axial", v_axial_);
   a("probe.v_max", servo_.v_max);
+  if (a.saving() || a.has("probe.rate_max")) a("probe.rate_max", cell_servo_.rate_max);
   a("probe.e_el0", e_el0_);
   a("probe.strain_rate", res_.strain_rate);
   a("probe.transit_times", res_.transit_times);

@@ -53,6 +53,29 @@ struct Servo {
 std::array<double, 6> wall_stresses(const Scene& s);   // Pa, normal force / current area
 std::array<double, 6> wall_stiffness(const Scene& s);  // N/m, sum of contact kn per wall
 
+// Servo on the edges of a periodic cell (Scene::periodic_cell): each edge's strain rate
+// follows the stress error of the cell's Love-Weber (contact) stress,
+//   rate_a = alpha (sigma_aa - sigma_target) / (C_a dt),
+// where C_a is the stress change per unit affine strain of that edge (cell_response): the
+// particles are mapped affinely, so the first response to a strain step is the affine one and
+// one step corrects a fraction alpha of the error, as the wall servo does. The rate is capped
+// by rate_max (also the compression rate while the cell carries no contact).
+struct CellServo {
+  std::array<bool, 3> active{true, true, true};
+  double target = 200e3;  // Pa
+  double gain = 0.5;      // alpha, dimensionless
+  double rate_max = 0.0;  // 1/s
+  void apply(Scene& s) const;
+};
+
+// The cell's contact stress and its affine stiffness in one pass over the contacts:
+//   stress_a = (1/V) sum f_a l_a (compression positive, Pa), and
+//   C_a = (1/V) sum [kn n_a^2 + kt (1 - n_a^2)] l_a^2 (Pa; kt only for Mindlin models).
+struct CellResponse {
+  std::array<double, 3> stress{}, stiffness{};
+};
+CellResponse cell_response(const Scene& s);
+
 struct StageTiming {
   std::string name;
   long steps = 0;
@@ -107,8 +130,10 @@ class CompressStage : public Stage {
   bool step(Scene& s, History& h, Progress& pr) override;
   void io(StateIO& a) override;
  private:
+  void set_speed_cap(const Scene& s);
   PrepareSettings p_;
   Servo servo_;
+  CellServo cell_servo_;  // instead of servo_ for a periodic cell
   double rmin_ = 0.0;  // m, smallest radius (automatic wall-speed cap)
   ServoWatch watch_;    // stops a servo that overcorrects (prepare.servo_gain too high)
 };
@@ -116,7 +141,10 @@ class CompressStage : public Stage {
 // The same end state by FIRE energy minimisation (Bitzek et al. 2006, with the FIRE 2.0
 // restart of Guenole et al. 2020) of the enthalpy U + sigma0 V: particles and the six walls are
 // the degrees of freedom; a wall's generalised force is its contact force minus sigma0 A.
-// Reaches the same two equilibrium criteria.
+// For a periodic cell the three edge lengths L_a replace the walls (the particles mapped
+// affinely as they change), with generalised force A_a (sigma_aa - sigma0), A_a = V / L_a and
+// sigma the Love-Weber stress, and mass M / 12 (M the particles' mass): the dynamics of a pair
+// of opposite walls of mass M / 6. Reaches the same two equilibrium criteria.
 class FireStage : public Stage {
  public:
   explicit FireStage(const PrepareSettings& p) : Stage("compress"), p_(p) {}
@@ -128,8 +156,8 @@ class FireStage : public Stage {
   double alpha_ = 0.0;       // velocity mixing
   long n_pos_ = 0;           // steps since the power last turned negative
   double dt_max_ = 0.0, dt_ = 0.0;  // s
-  std::array<double, 6> wv_{};      // outward wall speeds, m/s
-  double wall_mass_ = 0.0;          // kg
+  std::array<double, 6> wv_{};      // outward wall speeds (cell: the first 3, dL_a/dt), m/s
+  double wall_mass_ = 0.0;          // kg, of a wall or a cell edge
 };
 
 // Function forms: one stage from its start to its end. compress_* throw std::runtime_error on
@@ -147,7 +175,7 @@ struct ProbeSettings {
 };
 
 struct ProbeResult {
-  double G0 = 0.0;          // Pa, d_sigma1 / (2 gamma), wall stresses
+  double G0 = 0.0;          // Pa, d_sigma1 / (2 gamma), wall stresses (periodic cell: contact)
   double G0_contact = 0.0;  // Pa, same from the Love-Weber contact stress
   double gamma = 0.0, d_eps1 = 0.0, d_eps2 = 0.0, d_eps3 = 0.0, d_sigma1 = 0.0;
   double strain_rate = 0.0;          // 1/s, axial
@@ -162,6 +190,9 @@ struct ProbeResult {
 // Drained triaxial probe along z: axial walls strain at a constant rate, lateral walls hold
 // the confining stress by servo, contacts switch to Hertz-Mindlin (springs start at zero).
 // A negative shear_strain probes in axial extension (the amplitude study of docs/methods.md).
+// In a periodic cell the edge Lz strains at the rate and the cell servo holds sigma_xx and
+// sigma_yy; sigma1 is the cell's Love-Weber stress, so G0 = G0_contact, and with no second
+// stress measure the quasi-static flag rests on the kinetic energy alone.
 class ProbeStage : public Stage {
  public:
   explicit ProbeStage(const ProbeSettings& p);
@@ -174,6 +205,7 @@ class ProbeStage : public Stage {
   ProbeSettings p_;
   ProbeResult res_;
   Servo servo_;
+  CellServo cell_servo_;  // instead of servo_ for a periodic cell
   std::array<double, 3> L0_{};  // m, box lengths at the start
   double s1_0_ = 0.0;           // Pa, axial wall stress at the start
   double lw0_zz_ = 0.0;         // Pa, axial Love-Weber stress at the start

@@ -44,9 +44,6 @@ void set_material(Scene& s, const MaterialConfig& m) {
 Built build_scene(const Config& cfg) {
   Built b;
   const SampleConfig& sc = cfg.sample;
-  if (sc.boundary != "walls")
-    throw std::runtime_error(cfg.source + ": sample.boundary: \"" + sc.boundary +
-                             "\" is not available in tamp run yet (only \"walls\")");
   std::vector<double> x, y, z, r;
   std::vector<std::int32_t> frac;
   std::array<double, 3> box{};
@@ -115,13 +112,33 @@ Built build_scene(const Config& cfg) {
     s.ps.set_sphere(static_cast<std::int64_t>(i), r[i], s.density);
     s.ps.fraction[i] = frac[i];
   }
-  s.has_walls = true;
-  s.walls.position = {0.0, box[0], 0.0, box[1], 0.0, box[2]};
   // Automatic skin: starts at 0.2 rmin and adapts up to 1.6 rmin, so that fast rattlers (FIRE)
   // do not force a rebuild every few dozen steps while quasi-static stages keep a thin one.
   const double rmin = *std::min_element(r.begin(), r.end());
   s.skin = cfg.prepare.skin > 0 ? cfg.prepare.skin : 0.2 * rmin;
   if (cfg.prepare.skin <= 0) s.skin_min = 0.2 * rmin, s.skin_max = 1.6 * rmin;
+  if (sc.boundary == "periodic") {
+    // The cell [0, box) replaces the walls; compression shrinks it, at most to the densest
+    // sphere packing (0.74), and the pair list needs an edge of twice the cut-off.
+    s.domain.periodic = {true, true, true};
+    s.domain.lo = {0.0, 0.0, 0.0};
+    s.domain.length = box;
+    const double rmax = *std::max_element(r.begin(), r.end());
+    double solid = 0.0;
+    for (double ri : r) solid += 4.0 / 3.0 * M_PI * ri * ri * ri;
+    const double densest = std::min({box[0], box[1], box[2]}) *
+                           std::cbrt(solid / (box[0] * box[1] * box[2]) / 0.74);
+    const double need = 2.0 * (2.0 * rmax + s.skin);
+    if (densest < need)
+      throw std::runtime_error(
+          cfg.source + ": sample.boundary: a periodic cell of " + std::to_string(r.size()) +
+          " spheres would shrink to an edge of " + std::to_string(densest) +
+          " m, below twice the contact cut-off 2 (2 r_max + skin) = " + std::to_string(need) +
+          " m; use more particles (sample.particles) or \"walls\"");
+  } else {
+    s.has_walls = true;
+    s.walls.position = {0.0, box[0], 0.0, box[1], 0.0, box[2]};
+  }
   s.set_model(ContactModel::Frictionless);
   return b;
 }
@@ -193,9 +210,16 @@ void record_prepared(const Scene& s, nlohmann::json& j) {
   j["contacts_coarse_fine"] = cc.coarse_fine;
   j["contacts_fine_fine"] = cc.fine_fine;
   j["mean_stress"] = st.mean_stress;
-  j["stress_xx"] = st.wall_stress[0];
-  j["stress_yy"] = st.wall_stress[1];
-  j["stress_zz"] = st.wall_stress[2];
+  // A periodic cell has no walls: its stress is the contact (Love-Weber) stress.
+  const bool cell = s.periodic_cell();
+  j["stress_xx"] = cell ? st.contact_stress[0][0] : st.wall_stress[0];
+  j["stress_yy"] = cell ? st.contact_stress[1][1] : st.wall_stress[1];
+  j["stress_zz"] = cell ? st.contact_stress[2][2] : st.wall_stress[2];
+  // Edge lengths of the prepared sample (m): the walls' gaps or the periodic cell's edges.
+  const auto box = s.box_lengths();
+  j["box_lx"] = box[0];
+  j["box_ly"] = box[1];
+  j["box_lz"] = box[2];
   j["contact_mean_stress"] =
       (st.contact_stress[0][0] + st.contact_stress[1][1] + st.contact_stress[2][2]) / 3.0;
   j["unbalanced_ratio"] = st.unbalanced_ratio;
@@ -237,6 +261,7 @@ void record_final(const Config& cfg, const Scene& s, const PsdStats& psd, nlohma
     j[f == 0 ? "Cu_coarse" : "Cu_fines"] = pf.cu_defined ? nlohmann::json(pf.cu) : nlohmann::json(nullptr);
   }
   j["confining_stress"] = cfg.prepare.confining_stress;
+  j["boundary"] = cfg.sample.boundary;
   j["shear_modulus_particle"] = cfg.material.shear_modulus;
   j["steps"] = s.step_count;
   j["rebuilds"] = s.rebuilds;
