@@ -27,10 +27,67 @@ const char* solver_name(LinearSolver s) {
   return "?";
 }
 
+namespace {
+// Periodic cell: per particle, whether its contact cluster (active particles) wraps around the
+// cell. A breadth-first walk gives each particle the image it is reached in (a contact (i, j)
+// with shift k puts j in image img_i - k); reaching a particle again in another image closes a
+// loop around the cell.
+std::vector<char> wrapping_clusters(std::int64_t n,
+                                    const std::vector<std::pair<std::int32_t, std::int32_t>>& pairs,
+                                    const std::vector<std::array<int, 3>>& shift,
+                                    const std::vector<char>& active) {
+  std::vector<std::int64_t> start(static_cast<std::size_t>(n + 1), 0);
+  for (auto [i, j] : pairs)
+    if (active[i] && active[j]) ++start[i + 1], ++start[j + 1];
+  for (std::int64_t i = 0; i < n; ++i) start[i + 1] += start[i];
+  struct Edge {
+    std::int32_t to;
+    std::array<int, 3> step;  // image of `to` minus the image of the particle it is listed at
+  };
+  std::vector<Edge> adj(static_cast<std::size_t>(start[n]));
+  std::vector<std::int64_t> fill(start.begin(), start.end() - 1);
+  for (std::size_t c = 0; c < pairs.size(); ++c) {
+    const auto [i, j] = pairs[c];
+    if (!active[i] || !active[j]) continue;
+    const std::array<int, 3>& k = shift[c];
+    adj[fill[i]++] = {j, {-k[0], -k[1], -k[2]}};
+    adj[fill[j]++] = {i, k};
+  }
+  std::vector<std::array<int, 3>> img(static_cast<std::size_t>(n));
+  std::vector<std::int32_t> cluster(static_cast<std::size_t>(n), -1), queue;
+  std::vector<char> wraps_cluster, out(static_cast<std::size_t>(n), 0);
+  for (std::int32_t seed = 0; seed < n; ++seed) {
+    if (!active[seed] || cluster[seed] >= 0) continue;
+    const auto id = static_cast<std::int32_t>(wraps_cluster.size());
+    wraps_cluster.push_back(0);
+    cluster[seed] = id;
+    img[seed] = {0, 0, 0};
+    queue.assign(1, seed);
+    for (std::size_t q = 0; q < queue.size(); ++q) {
+      const std::int32_t a = queue[q];
+      for (std::int64_t e = start[a]; e < start[a + 1]; ++e) {
+        const Edge& ed = adj[e];
+        const std::array<int, 3> want = {img[a][0] + ed.step[0], img[a][1] + ed.step[1],
+                                         img[a][2] + ed.step[2]};
+        if (cluster[ed.to] < 0) {
+          cluster[ed.to] = id, img[ed.to] = want, queue.push_back(ed.to);
+        } else if (img[ed.to] != want) {
+          wraps_cluster[id] = 1;
+        }
+      }
+    }
+  }
+  for (std::int64_t i = 0; i < n; ++i)
+    if (active[i]) out[i] = wraps_cluster[cluster[i]];
+  return out;
+}
+}  // namespace
+
 LoadNetwork load_network(std::int64_t n,
                          const std::vector<std::pair<std::int32_t, std::int32_t>>& pairs,
                          const std::vector<std::uint8_t>& wall_touch,
-                         const std::vector<char>& excluded) {
+                         const std::vector<char>& excluded,
+                         const std::vector<std::array<int, 3>>& image_shift) {
   LoadNetwork net;
   std::vector<char> active(static_cast<std::size_t>(n), 1);
   for (std::size_t i = 0; i < excluded.size(); ++i)
@@ -62,12 +119,18 @@ LoadNetwork load_network(std::int64_t n,
   for (std::int32_t i = 0; i < n; ++i)
     if (active[i]) touch[find(i)] |= wall_touch[i], ++members[find(i)];
   auto spans = [](std::uint8_t m) { return (m & 3) == 3 || (m & 12) == 12 || (m & 48) == 48; };
+  std::vector<char> carries(static_cast<std::size_t>(n), 0);
+  if (image_shift.empty()) {
+    for (std::int32_t i = 0; i < n; ++i) carries[i] = active[i] && spans(touch[find(i)]);
+  } else {
+    carries = wrapping_clusters(n, pairs, image_shift, active);
+  }
   for (std::int32_t i = 0; i < n; ++i)
-    if (active[i] && find(i) == i && !spans(touch[i]))
+    if (active[i] && find(i) == i && !carries[i])
       ++net.clusters_removed, net.removed_in_clusters += members[i];
   net.index.assign(static_cast<std::size_t>(n), -1);
   for (std::int32_t i = 0; i < n; ++i)
-    if (active[i] && spans(touch[find(i)])) net.index[i] = static_cast<std::int32_t>(net.kept++);
+    if (carries[i]) net.index[i] = static_cast<std::int32_t>(net.kept++);
   return net;
 }
 
@@ -80,8 +143,9 @@ using Vec = Eigen::VectorXd;
 
 struct PairContact {
   std::int32_t i, j;
-  Vec3 n, l;  // unit normal from i to j; branch x_j - x_i, m
+  Vec3 n, l;  // unit normal from i to j; branch x_j - x_i (nearest image), m
   double d, fn, kn, kt, ci, cj;  // m, N, N/m, N/m, lever arms m
+  std::array<int, 3> shift;      // periodic image: l = x_j - x_i - shift L
 };
 struct WallContact {
   std::int32_t i;
@@ -93,16 +157,23 @@ struct WallContact {
 void gather_contacts(const Scene& s, bool tangential, std::vector<PairContact>& pairs,
                      std::vector<WallContact>& walls) {
   const ParticleStore& ps = s.ps;
+  const MinImage box(s.domain);
   for (std::int64_t p = 0; p < s.list.size(); ++p) {
     const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
-    const Vec3 l(ps.x[j] - ps.x[i], ps.y[j] - ps.y[i], ps.z[j] - ps.z[i]);
+    const Vec3 raw(ps.x[j] - ps.x[i], ps.y[j] - ps.y[i], ps.z[j] - ps.z[i]);
+    const Vec3 l(min_image(raw.x(), box.lx, box.px), min_image(raw.y(), box.ly, box.py),
+                 min_image(raw.z(), box.lz, box.pz));
     const double d = l.norm(), ov = ps.radius[i] + ps.radius[j] - d;
     if (ov <= 0.0) continue;
     const double reff = effective_radius(ps.radius[i], ps.radius[j]);
+    std::array<int, 3> shift{};
+    for (int a = 0; a < 3; ++a)
+      if (s.domain.periodic[a])
+        shift[a] = static_cast<int>(std::lround((raw[a] - l[a]) / s.domain.length[a]));
     pairs.push_back({i, j, l / d, l, d, hertz_normal_force(s.material, reff, ov),
                      hertz_normal_stiffness(s.material, reff, ov),
                      tangential ? mindlin_tangential_stiffness(s.material, reff, ov) : 0.0,
-                     ps.radius[i] - 0.5 * ov, ps.radius[j] - 0.5 * ov});
+                     ps.radius[i] - 0.5 * ov, ps.radius[j] - 0.5 * ov, shift});
   }
   for (std::size_t c = 0; c < s.wall_cand.size(); ++c) {
     const std::int32_t i = s.wall_cand[c];
@@ -200,22 +271,27 @@ struct Solution {
   bool wall_at_negative_pivot = false;
 };
 
-// Assembles K u = f on the kept particles and the lateral walls, solves it and measures the
-// probe's strains and stresses with triaxial_probe()'s definitions.
+// Assembles K u = f on the kept particles and the lateral walls (periodic cell: its strains
+// e_x, e_y), solves it and measures the probe's strains and stresses with triaxial_probe()'s
+// definitions.
 Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::int64_t kept) {
   const Scene& s = in.s;
   const ProbeSettings& p = in.p;
   const LinearProbeOptions& o = in.o;
   const auto& L = in.L;
+  const bool cell = s.periodic_cell();
   Solution sol;
-  // Full DOF numbering: 6 per kept particle (u, theta), then the four lateral walls.
-  const std::int64_t np = 6 * kept, nfull = np + 4;
-  // Axial walls prescribed: the lower moves up, the upper down, d_eps1 = shear_strain.
+  // Full DOF numbering: 6 per kept particle (u, theta), then the four lateral walls (or the
+  // cell's edge strains e_x, e_y, extension positive).
+  const std::int64_t np = 6 * kept, nfull = np + (cell ? 2 : 4);
+  // Axial walls prescribed: the lower moves up, the upper down, d_eps1 = shear_strain; the
+  // cell's edge strain e_z likewise.
   std::array<double, 6> dw{};
   dw[4] = 0.5 * p.shear_strain * L[2];
   dw[5] = -0.5 * p.shear_strain * L[2];
+  const double ez = -p.shear_strain;
   std::vector<Eigen::Triplet<double>> trip;
-  trip.reserve(in.pairs.size() * 144 + in.walls.size() * 4 + 16);
+  trip.reserve(in.pairs.size() * (cell ? 196 : 144) + in.walls.size() * 4 + 16);
   Vec f = Vec::Zero(nfull);
   for (const auto& c : in.pairs) {
     if (idx[c.i] < 0 || idx[c.j] < 0) continue;
@@ -224,6 +300,25 @@ Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::
     for (int a = 0; a < 12; ++a)
       for (int b = 0; b < 12; ++b)
         if (K(a, b) != 0.0) trip.emplace_back(base[a / 6] + a % 6, base[b / 6] + b % 6, K(a, b));
+    if (!cell) continue;
+    // The cell's strain adds diag(l) e to du = u_j - u_i: the column of e_a is the u_j column
+    // a times l_a (K C), and the e-e block is C^T K C.
+    const Eigen::Matrix<double, 12, 3> KC = K.middleCols<3>(6) * c.l.asDiagonal();
+    const Eigen::Matrix3d CKC = c.l.asDiagonal() * KC.middleRows<3>(6);
+    for (int a = 0; a < 12; ++a) {
+      const int row = base[a / 6] + a % 6;
+      for (int e = 0; e < 2; ++e)
+        if (KC(a, e) != 0.0) {
+          trip.emplace_back(row, static_cast<int>(np) + e, KC(a, e));
+          trip.emplace_back(static_cast<int>(np) + e, row, KC(a, e));
+        }
+      f[row] -= KC(a, 2) * ez;
+    }
+    for (int e = 0; e < 2; ++e) {
+      for (int g = 0; g < 2; ++g)
+        trip.emplace_back(static_cast<int>(np) + e, static_cast<int>(np) + g, CKC(e, g));
+      f[np + e] -= CKC(e, 2) * ez;
+    }
   }
   // Wall springs: the overlap is r - s (x_a - w), so K = kw [1 -1; -1 1] on (u_a, w).
   for (const auto& c : in.walls) {
@@ -241,7 +336,15 @@ Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::
   }
   // Lateral walls at constant stress over the current area: the load potential sigma0 V,
   // V = Lx Ly Lz, with d2V / dw_a dw_b = s_a s_b L_c for walls of different axes a, b, c.
-  for (int a = 0; a < 4; ++a)
+  // Cell: V = V0 (1 + e_x)(1 + e_y)(1 + e_z), d2V / de_a de_b = V0 for a != b.
+  if (cell) {
+    const double h = p.confining_stress * L[0] * L[1] * L[2];
+    trip.emplace_back(static_cast<int>(np), static_cast<int>(np) + 1, h);
+    trip.emplace_back(static_cast<int>(np) + 1, static_cast<int>(np), h);
+    f[np] -= h * ez;
+    f[np + 1] -= h * ez;
+  }
+  for (int a = 0; a < 4 && !cell; ++a)
     for (int b = 0; b < 6; ++b) {
       if (a / 2 == b / 2) continue;
       const double h = p.confining_stress * outward(a) * outward(b) * L[3 - a / 2 - b / 2];
@@ -253,15 +356,21 @@ Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::
   Vec diag = Vec::Zero(nfull);
   for (const auto& t : trip)
     if (t.row() == t.col()) diag[t.row()] += t.value();
-  for (int w = 0; w < 4; ++w)
+  for (int w = 0; w < nfull - np; ++w)
     if (diag[np + w] <= 0.0)
-      throw std::runtime_error(std::string("linear probe: lateral wall ") + wall_name(w) +
-                               " touches no load-bearing particle: it cannot hold the confining "
-                               "stress (a mechanism)");
+      throw std::runtime_error(
+          cell ? std::string("linear probe: the load-bearing network gives the periodic cell no "
+                             "stiffness along ") + "xy"[w] + ": it cannot hold the confining "
+                             "stress (a mechanism)"
+               : std::string("linear probe: lateral wall ") + wall_name(w) +
+                     " touches no load-bearing particle: it cannot hold the confining stress "
+                     "(a mechanism)");
+  // Periodic cell: the translation of the first kept particle is pinned, which removes the
+  // rigid-body translation (a zero mode the load does not excite) from the system.
   std::vector<int> red(static_cast<std::size_t>(nfull), -1);
   int m = 0;
   for (std::int64_t k = 0; k < nfull; ++k)
-    if (diag[k] != 0.0) red[k] = m++;
+    if (diag[k] != 0.0 && !(cell && k < 3)) red[k] = m++;
     else ++sol.dofs_pinned;
   sol.dofs = m;
   // Jacobi scaling S = diag(K)^-1/2 makes the units of forces and torques comparable.
@@ -347,7 +456,9 @@ Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::
     std::string where;
     for (std::int64_t k = 0; k < nfull; ++k)
       if (red[k] == worst) {
-        if (k >= np) where = std::string("wall ") + wall_name(static_cast<int>(k - np));
+        if (k >= np)
+          where = cell ? std::string("cell strain e_") + "xy"[k - np]
+                       : std::string("wall ") + wall_name(static_cast<int>(k - np));
         for (std::size_t i = 0; i < idx.size() && where.empty(); ++i)
           if (idx[i] == k / 6) where = "particle " + std::to_string(s.ps.id[i]);
       }
@@ -361,11 +472,15 @@ Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::
   Vec u = Vec::Zero(nfull);
   for (std::int64_t k = 0; k < nfull; ++k)
     if (red[k] >= 0) u[k] = y[red[k]] * scale[red[k]];
-  for (int w = 0; w < 4; ++w) dw[w] = u[np + w];
   auto trans = [&](std::int32_t i) { return Vec3(u.segment<3>(6 * idx[i])); };
   auto rot = [&](std::int32_t i) { return Vec3(u.segment<3>(6 * idx[i] + 3)); };
   std::array<double, 3> dL{}, eps{};
-  for (int a = 0; a < 3; ++a) dL[a] = dw[2 * a + 1] - dw[2 * a], eps[a] = -dL[a] / L[a];
+  const Vec3 e_cell = cell ? Vec3(u[np], u[np + 1], ez) : Vec3::Zero();
+  if (!cell) for (int w = 0; w < 4; ++w) dw[w] = u[np + w];
+  for (int a = 0; a < 3; ++a) {
+    dL[a] = cell ? e_cell[a] * L[a] : dw[2 * a + 1] - dw[2 * a];
+    eps[a] = -dL[a] / L[a];
+  }
   // Axial wall stress: force over current area, d(F / A) = dF / A - F dA / A^2.
   const auto F0 = wall_forces_total(s);
   std::array<double, 6> dF{};
@@ -384,13 +499,15 @@ Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::
   double lw_pairs = 0.0;
   for (const auto& c : in.pairs) {
     if (idx[c.i] < 0 || idx[c.j] < 0) continue;
-    const Vec3 du = trans(c.j) - trans(c.i), du_t = du - c.n * c.n.dot(du);
+    const Vec3 du = trans(c.j) - trans(c.i) + c.l.cwiseProduct(e_cell),
+               du_t = du - c.n * c.n.dot(du);
     const Vec3 g = du_t + c.n.cross(c.ci * rot(c.i) + c.cj * rot(c.j));
     const Vec3 df_i = c.kn * c.n.dot(du) * c.n - (c.fn / c.d) * du_t + c.kt * g;
     lw_pairs += -df_i.z() * c.l.z() + c.fn * c.n.z() * du.z();
   }
   const double V = L[0] * L[1] * L[2], dV_over_V = -(eps[0] + eps[1] + eps[2]);
   const double dlw = (lw_pairs + lw_walls) / V - love_weber_stress(s, true)[2][2] * dV_over_V;
+  if (cell) dsig1 = dlw;  // the cell's only stress is the contact stress
 
   ProbeResult& pr = sol.probe;
   const double gamma = eps[2] - 0.5 * (eps[0] + eps[1]);
@@ -409,17 +526,24 @@ Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::
 
 LinearProbeResult linear_probe(Scene& s, const ProbeSettings& p, const LinearProbeOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
-  if (!s.has_walls || s.domain.periodic[0] || s.domain.periodic[1] || s.domain.periodic[2])
-    throw std::runtime_error("linear probe: needs six walls (sample.boundary = \"walls\")");
-  if (s.needs_rebuild()) s.rebuild();
+  const bool cell = s.periodic_cell();
+  const bool any_periodic = s.domain.periodic[0] || s.domain.periodic[1] || s.domain.periodic[2];
+  if (!cell && (!s.has_walls || any_periodic))
+    throw std::runtime_error("linear probe: needs six walls or a periodic cell on every axis "
+                             "(sample.boundary)");
+  if (s.rebuild_due()) s.rebuild();
   s.compute_forces();  // fresh overlaps and wall gaps at the prepared positions
-  ProbeInput in{s, p, o, {}, {}, {s.walls.length(0), s.walls.length(1), s.walls.length(2)}};
+  ProbeInput in{s, p, o, {}, {}, s.box_lengths()};
   // Sliding with zero friction is a frictionless probe; with mu > 0 no contact slides at first
   // order (|Ft| = O(strain) < mu Fn), so the elastic limit is the no-slip model.
   gather_contacts(s, !(p.sliding && p.friction == 0.0), in.pairs, in.walls);
   const std::int64_t n = s.ps.n;
   std::vector<std::pair<std::int32_t, std::int32_t>> ij;
-  for (const auto& c : in.pairs) ij.emplace_back(c.i, c.j);
+  std::vector<std::array<int, 3>> shifts;  // periodic cell only: the images in contact
+  for (const auto& c : in.pairs) {
+    ij.emplace_back(c.i, c.j);
+    if (cell) shifts.push_back(c.shift);
+  }
   std::vector<std::uint8_t> touch(static_cast<std::size_t>(n), 0);
   for (const auto& c : in.walls) touch[c.i] |= static_cast<std::uint8_t>(1u << c.wall);
 
@@ -428,7 +552,7 @@ LinearProbeResult linear_probe(Scene& s, const ProbeSettings& p, const LinearPro
   std::vector<char> excluded(static_cast<std::size_t>(n), 0);
   auto network = [&] {
     for (;;) {
-      LoadNetwork net = load_network(n, ij, touch, excluded);
+      LoadNetwork net = load_network(n, ij, touch, excluded, shifts);
       const auto bad = unstable_particles(in.pairs, in.walls, net.index, net.kept, o.regularisation);
       if (bad.empty()) return net;
       for (std::int32_t i : bad) excluded[i] = 1;
@@ -437,7 +561,16 @@ LinearProbeResult linear_probe(Scene& s, const ProbeSettings& p, const LinearPro
   LinearProbeResult res;
   res.solver = o.solver;
   res.network = network();
-  for (int w = 4; w < 6; ++w) {
+  if (cell) {
+    double kz = 0.0;  // affine stiffness of the network along z
+    for (const auto& c : in.pairs)
+      if (res.network.index[c.i] >= 0 && res.network.index[c.j] >= 0)
+        kz += c.kn * c.n.z() * c.n.z() * c.l.z() * c.l.z();
+    if (!(kz > 0.0))
+      throw std::runtime_error("linear probe: no load-bearing network wraps around the periodic "
+                               "cell along z: the probe has no load path");
+  }
+  for (int w = 4; w < 6 && !cell; ++w) {
     bool loaded = false;
     for (const auto& c : in.walls) loaded |= c.wall == w && res.network.index[c.i] >= 0;
     if (!loaded)

@@ -5,8 +5,12 @@
 // contact-point displacement (rotations times lever arms), minus the geometric term fn/d
 // (I - n n^T) on the relative centre displacement; frictionless Hertz wall springs; sigma0 V for
 // the lateral walls held at constant stress over the current area. The axial walls are
-// prescribed. Derivation and checks: docs/methods.md, "Linear-response G0".
+// prescribed. In a periodic cell the cell's edge strains replace the walls: e_z prescribed,
+// e_x and e_y free under sigma0 V, every contact's relative displacement gaining the affine
+// part diag(l) e; one particle's translation is pinned (the rigid-body translation).
+// Derivation and checks: docs/methods.md, "Linear-response G0".
 #pragma once
+#include <array>
 #include <cstdint>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -42,7 +46,9 @@ struct LinearProbeOptions {
 
 // Particles that carry load in the linearised probe: recursively drop those with fewer than two
 // contacts (walls counted), then every contact cluster that does not touch both walls of some
-// axis (repulsive contacts cannot hold a force otherwise). Pure function of the contact graph.
+// axis (repulsive contacts cannot hold a force otherwise). In a periodic cell (image_shift
+// given) a cluster carries load when it wraps around the cell on some axis instead: a finite
+// cluster of repulsive contacts holds no force. Pure function of the contact graph.
 struct LoadNetwork {
   std::vector<std::int32_t> index;  // per particle: index among the kept ones, or -1
   std::int64_t kept = 0;
@@ -52,16 +58,19 @@ struct LoadNetwork {
   std::int64_t clusters_removed = 0;
 };
 // wall_touch: per particle, a bit mask of the walls it touches (bit k: wall k); excluded: per
-// particle, removed beforehand (empty: none).
+// particle, removed beforehand (empty: none); image_shift: per pair (i, j), periodic cell only,
+// the k with x_j - x_i - k L the touching image (empty: walls).
 LoadNetwork load_network(std::int64_t n, const std::vector<std::pair<std::int32_t, std::int32_t>>& pairs,
                          const std::vector<std::uint8_t>& wall_touch,
-                         const std::vector<char>& excluded = {});
+                         const std::vector<char>& excluded = {},
+                         const std::vector<std::array<int, 3>>& image_shift = {});
 
 struct LinearProbeResult {
   ProbeResult probe;  // same fields and definitions as the dynamic probe (strain_rate 0)
   LinearSolver solver = LinearSolver::LDLT;
   std::int64_t dofs = 0;                 // unknowns of the solved system
-  std::int64_t dofs_pinned = 0;          // particle DOFs with no stiffness at all (fixed at 0)
+  std::int64_t dofs_pinned = 0;          // particle DOFs with no stiffness at all (fixed at 0),
+                                         // and in a periodic cell the pinned translation (3)
   LoadNetwork network;
   std::int64_t negative_pivots = -1;     // LDLT: negative entries of D at the end (-1: CG)
   std::int64_t unstable_rounds = 0;      // solves repeated after removing particles at them
