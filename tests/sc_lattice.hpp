@@ -1,5 +1,6 @@
 // The simple cubic crystal between walls and its closed form (docs/protocol.md, "SC lattice"),
-// shared by tests/test_lattice.cpp (dynamic probe) and tests/test_linear_probe.cpp.
+// shared by tests/test_lattice.cpp (dynamic probe) and tests/test_linear_probe.cpp; and in a
+// periodic cell (tests/test_periodic.cpp).
 //
 // Along z the probe compresses a chain of n - 1 sphere-sphere contacts (R* = R/2) and two
 // sphere-wall contacts (R* = R) in series; contacts along x and y see no relative
@@ -71,6 +72,69 @@ inline Scene sc_crystal(int n, double R) {
       }
   s.has_walls = true;
   s.walls.position = {0, 2 * R * n, 0, 2 * R * n, 0, 2 * R * n};
+  s.skin = 0.05 * R;
+  return s;
+}
+
+// The same crystal in a periodic cell (tests/test_periodic.cpp): every contact is a
+// sphere-sphere one (R* = R/2) at the lattice spacing a, so the cell's contact stress is
+// sigma_aa = F(2R - a_a) / (a_b a_c) exactly. At the isotropic stress sigma0, a solves
+// F(2R - a) = sigma0 a^2. The probe shortens a_z to a (1 - eps1) while the cell servo holds
+// sigma_xx = sigma_yy = sigma0, i.e. F(2R - b) = sigma0 b a_z for the lateral spacing b; then
+//   gamma = eps1 - eps2 (eps2 = 1 - b / a),  G0 = (F(2R - a_z) / b^2 - sigma0) / (2 gamma)
+// is the secant modulus. In the limit (linear response) the tangent of the z chains is
+//   G0_t = kn / (2 a)
+// and the lateral spacing's response to sigma0 over the shrinking area gives, as between walls,
+//   eps2 = -sigma0 / (2 G0_t + sigma0) eps1,  G0_lin = (2 G0_t + 2 sigma0 e2) / (2 (1 - e2)).
+struct ScPeriodicClosedForm {
+  double a, G0, G0_tangent, G0_linear, e, eps2_over_eps1;
+};
+
+inline ScPeriodicClosedForm sc_periodic_closed_form(double R, double sigma0, double gamma,
+                                                    const HertzMaterial& m) {
+  const double es = m.effective_modulus();
+  auto force = [&](double a) {  // F(2R - a), R* = R/2
+    const double ov = 2 * R - a;
+    return ov > 0 ? 4.0 / 3.0 * es * std::sqrt(R / 2) * std::pow(ov, 1.5) : 0.0;
+  };
+  // Root of g(x) in [lo, hi], g increasing, by bisection to the last bit.
+  auto root = [](auto&& g, double lo, double hi) {
+    for (int it = 0; it < 200; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (g(mid) < 0 ? lo : hi) = mid;
+    }
+    return 0.5 * (lo + hi);
+  };
+  const double a = root([&](double x) { return sigma0 * x * x - force(x); }, R, 2 * R);
+  // Lateral spacing held at sigma0 for an axial spacing az, and the shear strain it gives.
+  auto lateral = [&](double az) {
+    return root([&](double b) { return sigma0 * b * az - force(b); }, R, 2 * R);
+  };
+  auto gamma_of = [&](double eps1) { return eps1 - (1 - lateral(a * (1 - eps1)) / a); };
+  const double eps1 = root([&](double x) { return gamma_of(x) - gamma; }, 0.0, 4 * gamma);
+  const double az = a * (1 - eps1), b = lateral(az);
+  const double G0 = (force(az) / (b * b) - sigma0) / (2 * gamma);
+  const double kn = 2 * es * std::sqrt(R / 2 * (2 * R - a));
+  const double G0t = kn / (2 * a);
+  const double e2 = -sigma0 / (2 * G0t + sigma0);  // per unit d_eps1
+  const double G0lin = (2 * G0t + 2 * sigma0 * e2) / (2 * (1 - e2));
+  const double e = a * a * a / (4.0 / 3.0 * M_PI * R * R * R) - 1;
+  return {a, G0, G0t, G0lin, e, e2};
+}
+
+// n^3 spheres of radius R on a simple cubic lattice of spacing a filling a periodic cell of
+// edge n a (sites at (i + 1/2) a).
+inline Scene sc_periodic_crystal(int n, double R, double a) {
+  Scene s = empty_scene(n * n * n, true, n * a);
+  int k = 0;
+  for (int ix = 0; ix < n; ++ix)
+    for (int iy = 0; iy < n; ++iy)
+      for (int iz = 0; iz < n; ++iz, ++k) {
+        s.ps.set_sphere(k, R, s.density);
+        s.ps.x[k] = (ix + 0.5) * a;
+        s.ps.y[k] = (iy + 0.5) * a;
+        s.ps.z[k] = (iz + 0.5) * a;
+      }
   s.skin = 0.05 * R;
   return s;
 }

@@ -48,18 +48,20 @@ fs::path fresh_dir(const std::string& name) {
 }
 
 // 100 spheres from a dense cloud, loose equilibrium criteria: every stage is short (FIRE about
-// 30 000 steps in all, 0.4 s; dynamic about 95 000, 1.1 s).
-std::string scene_toml(const std::string& method) {
+// 30 000 steps in all, 0.4 s; dynamic about 95 000, 1.1 s; in a periodic cell about 27 000
+// and 140 000).
+std::string scene_toml(const std::string& method, const std::string& boundary = "walls") {
   return "[sample]\nfines_content = 0.30\npsr = 2.0\nparticles = 100\nseed = 3\n"
-         "initial_solid_fraction = 0.55\n"
+         "initial_solid_fraction = 0.55\nboundary = \"" + boundary + "\"\n"
          "[prepare]\nrelax_steps = 400\nunbalanced_ratio = 1.0e-3\nstress_tolerance = 1.0e-2\n"
          "method = \"" + method + "\"\n"
          "[output]\nprogress = false\nhistory_interval = 50\n";
 }
 
-fs::path write_config(const fs::path& dir, const std::string& method) {
-  const fs::path p = dir / ("scene_" + method + ".toml");
-  std::ofstream(p) << scene_toml(method);
+fs::path write_config(const fs::path& dir, const std::string& method,
+                      const std::string& boundary = "walls") {
+  const fs::path p = dir / ("scene_" + method + "_" + boundary + ".toml");
+  std::ofstream(p) << scene_toml(method, boundary);
   return p;
 }
 
@@ -241,11 +243,15 @@ class ResumeInEachStage : public ::testing::TestWithParam<const char*> {};
 
 // Stops (as a signal would) at the generation (step 0), inside relaxation, inside compression,
 // between compression and probe, and inside the probe; each resume (the last with 2 threads)
-// gives bitwise the uninterrupted result.
+// gives bitwise the uninterrupted result. With walls and in a periodic cell (its edge lengths
+// and strain rates, the cell servo's cap, FIRE's edge speeds).
 TEST_P(ResumeInEachStage, BitwiseEqualToUninterrupted) {
-  const std::string method = GetParam();
-  const fs::path dir = fresh_dir(std::string("stages_") + method);
-  const tamp::Config cfg = tamp::load_config(write_config(dir, method).string());
+  const std::string param = GetParam();  // METHOD or METHOD_periodic
+  const std::size_t cut = param.find('_');
+  const std::string method = param.substr(0, cut);
+  const std::string boundary = cut == std::string::npos ? "walls" : param.substr(cut + 1);
+  const fs::path dir = fresh_dir(std::string("stages_") + param);
+  const tamp::Config cfg = tamp::load_config(write_config(dir, method, boundary).string());
   const std::string ref_path = (dir / "ref.h5").string();
   tamp::RunOptions plain;
   plain.threads = 1;
@@ -279,11 +285,12 @@ TEST_P(ResumeInEachStage, BitwiseEqualToUninterrupted) {
     resume.threads = k + 1 == stops.size() ? 2 : 1;
     tamp::run_protocol(cfg, out, resume);
     EXPECT_FALSE(fs::exists(ckpt)) << stage << ": the checkpoint outlived the result";
-    expect_same_result(ref, tamp::read_result(out), std::string(method) + ", stopped in " + stage);
+    expect_same_result(ref, tamp::read_result(out), param + ", stopped in " + stage);
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Methods, ResumeInEachStage, ::testing::Values("fire", "dynamic"),
+INSTANTIATE_TEST_SUITE_P(Methods, ResumeInEachStage,
+                         ::testing::Values("fire", "dynamic", "fire_periodic", "dynamic_periodic"),
                          [](const auto& info) { return std::string(info.param); });
 
 TEST(Resume, SigtermWritesCheckpointAndResumeGivesSameResult) {

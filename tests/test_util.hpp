@@ -38,9 +38,10 @@ inline void random_spheres(Scene& s, double L, double rmin, double size_ratio, s
   }
 }
 
-// A generated mixture between six walls at its box, as `tamp run` builds it (paper material,
-// frictionless, skin 0.2 x the smallest radius), ready for relax_overlaps and compression.
-inline Scene walled_mixture(const MixtureSpec& spec) {
+// A generated mixture between six walls at its box (or in a periodic cell of that box), as
+// `tamp run` builds it (paper material, frictionless, skin 0.2 x the smallest radius), ready
+// for relax_overlaps and compression.
+inline Scene mixture_scene(const MixtureSpec& spec, bool periodic) {
   const Mixture m = generate_mixture(spec);
   const auto n = static_cast<std::int64_t>(m.radius.size());
   Scene s;
@@ -52,11 +53,18 @@ inline Scene walled_mixture(const MixtureSpec& spec) {
     s.ps.fraction[i] = m.fraction[i];
     rmin = std::min(rmin, m.radius[i]);
   }
-  s.has_walls = true;
-  s.walls.position = {0.0, m.box_edge, 0.0, m.box_edge, 0.0, m.box_edge};
+  if (periodic) {
+    s.domain.periodic = {true, true, true};
+    s.domain.length = {m.box_edge, m.box_edge, m.box_edge};
+  } else {
+    s.has_walls = true;
+    s.walls.position = {0.0, m.box_edge, 0.0, m.box_edge, 0.0, m.box_edge};
+  }
   s.skin = 0.2 * rmin;
   s.set_model(ContactModel::Frictionless);
   return s;
 }
+inline Scene walled_mixture(const MixtureSpec& spec) { return mixture_scene(spec, false); }
+inline Scene periodic_mixture(const MixtureSpec& spec) { return mixture_scene(spec, true); }
 
 }  // namespace tamp::test
