@@ -44,6 +44,10 @@ void ServoWatch::io(StateIO& a, const std::string& prefix) {
 
 std::array<double, 6> servo_commands(const Scene& s, const std::array<bool, 6>& active) {
   std::array<double, 6> c{};
+  if (s.periodic_cell()) {
+    for (int a = 0; a < 3; ++a) c[a] = s.domain.rate[a];
+    return c;
+  }
   for (int w = 0; w < 6; ++w)
     if (active[w]) c[w] = (w % 2 == 0 ? -1.0 : 1.0) * s.walls.velocity[w];
   return c;
@@ -51,9 +55,11 @@ std::array<double, 6> servo_commands(const Scene& s, const std::array<bool, 6>& 
 
 std::string servo_oscillation_message(const ServoWatch& w, const Scene& s, double servo_gain) {
   static const char* walls[6] = {"x_lo", "x_hi", "y_lo", "y_hi", "z_lo", "z_hi"};
+  static const char* edges[3] = {"x", "y", "z"};
   std::ostringstream m;
-  m << "servo oscillation at step " << s.step_count << ": the stress error of wall "
-    << walls[w.channel()];
+  m << "servo oscillation at step " << s.step_count << ": the stress error of ";
+  if (s.periodic_cell()) m << "the cell's " << edges[w.channel() % 3] << " edge";
+  else m << "wall " << walls[w.channel()];
   m << " changed sign " << w.reversals() << " times in the last " << w.window()
     << " steps at up to " << std::round(100.0 * w.amplitude()) << " % of the target, not "
     << "decaying: prepare.servo_gain = " << servo_gain

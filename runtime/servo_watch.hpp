@@ -49,7 +49,7 @@ class ServoWatch {
 };
 
 // The servo commands of a scene as ServoWatch reads them: the outward speed of each active wall
-// (positive when its stress is above the target).
+// (positive when its stress is above the target), or a periodic cell's three edge strain rates.
 std::array<double, 6> servo_commands(const Scene& s, const std::array<bool, 6>& active);
 
 // "servo oscillation ...: prepare.servo_gain = G is too high ...; lower prepare.servo_gain".
