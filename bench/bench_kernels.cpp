@@ -1,12 +1,17 @@
 // Google Benchmark suite for the kernels: pair-list build (multi-level vs single grid at
-// size ratio 9), pair forces per model, force gather, integration. Items are particles or
-// pairs per second. Run: build/tamp_bench --benchmark_counters_tabular=true
+// size ratio 9), pair forces per model and per instruction set, force gather, integration,
+// wall forces, measurement reductions, Morton reorder, and a STREAM triad for the machine's
+// bandwidth. Items are particles, pairs or wall candidates per second.
+// Run: OMP_NUM_THREADS=1 build/tamp_bench --benchmark_counters_tabular=true
 #include <benchmark/benchmark.h>
 
 #include <cmath>
 #include <random>
 
 #include "kernels/integrate.hpp"
+#include "kernels/pair_forces_simd.hpp"
+#include "kernels/parallel.hpp"
+#include "kernels/walls.hpp"
 #include "runtime/mixture.hpp"
 #include "runtime/scene.hpp"
 
@@ -93,6 +98,110 @@ void BM_Integrate(benchmark::State& st) {
   st.SetItemsProcessed(st.iterations() * s.ps.n);
 }
 BENCHMARK(BM_Integrate)->Unit(benchmark::kMicrosecond);
+// SIMD pair kernels per instruction set (range 0: scalar, 1: SSE2, 2: AVX2, 3: AVX-512F); a
+// set this CPU lacks is skipped. Items are pairs in the list (contacts and skin pairs).
+template <class Model>
+void BM_PairForcesIsa(benchmark::State& st) {
+  static const char* names[] = {"scalar", "sse2", "avx2", "avx512f"};
+  const char* isa = names[st.range(0)];
+  if (st.range(0) > 0 && !simd_arch_available(isa)) {
+    st.SkipWithError("instruction set not available on this CPU");
+    return;
+  }
+  Scene s = mixture_scene(20000, 2.0);
+  s.set_model(std::is_same_v<Model, Frictionless> ? ContactModel::Frictionless
+                                                  : ContactModel::MindlinNoSlip);
+  s.dt = 1e-8;
+  s.rebuild();
+  for (auto _ : st) {
+    if (st.range(0) == 0) pair_forces<Model>(s.list, s.ps, s.domain, s.material, s.dt, s.state);
+    else pair_forces_fast<Model>(s.list, s.ps, s.domain, s.material, s.dt, s.state, isa);
+    benchmark::ClobberMemory();
+  }
+  st.SetLabel(st.range(0) == 0 ? "scalar" : simd_arch_name(isa));
+  st.SetItemsProcessed(st.iterations() * s.list.size());
+  st.counters["pairs"] = static_cast<double>(s.list.size());
+}
+BENCHMARK(BM_PairForcesIsa<Frictionless>)->ArgName("isa")->DenseRange(0, 3)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PairForcesIsa<MindlinNoSlip>)->ArgName("isa")->DenseRange(0, 3)
+    ->Unit(benchmark::kMillisecond);
+
+// The cloud between six walls just inside its box: every particle within a skin of a wall is
+// a candidate, the outermost layer overlaps.
+void BM_WallForces(benchmark::State& st) {
+  Scene s = mixture_scene(20000, 2.0);
+  const double L = s.domain.length[0], inset = 0.25 * s.skin;
+  s.domain.periodic = {false, false, false};
+  s.has_walls = true;
+  s.walls.position = {inset, L - inset, inset, L - inset, inset, L - inset};
+  s.rebuild();
+  for (auto _ : st) {
+    wall_forces<false>(s.wall_cand, s.walls, s.material, s.ps, s.wall_fn.data(),
+                       s.wall_gap.data());
+    benchmark::ClobberMemory();
+  }
+  st.SetItemsProcessed(st.iterations() * static_cast<std::int64_t>(s.wall_cand.size()));
+  st.counters["candidates"] = static_cast<double>(s.wall_cand.size());
+}
+BENCHMARK(BM_WallForces)->Unit(benchmark::kMicrosecond);
+
+// Measurement reductions the protocol evaluates every check interval (deterministic block
+// sums); items are pairs for the pair reductions, particles for the others.
+void BM_Reductions(benchmark::State& st) {
+  Scene s = mixture_scene(20000, 2.0);
+  s.set_model(ContactModel::MindlinNoSlip);
+  s.dt = 1e-8;
+  s.rebuild();
+  s.compute_forces();
+  double sink = 0.0;
+  const int which = static_cast<int>(st.range(0));
+  for (auto _ : st) {
+    switch (which) {
+      case 0: sink += unbalanced_ratio(s); break;
+      case 1: sink += love_weber_stress(s, false)[2][2]; break;
+      case 2: sink += static_cast<double>(count_contacts(s)); break;
+      default: sink += kinetic_energy(s); break;
+    }
+    benchmark::DoNotOptimize(sink);
+  }
+  static const char* names[] = {"unbalanced_ratio", "love_weber_stress", "count_contacts",
+                                "kinetic_energy"};
+  st.SetLabel(names[which]);
+  st.SetItemsProcessed(st.iterations() * (which == 3 ? s.ps.n : s.list.size()));
+}
+BENCHMARK(BM_Reductions)->ArgName("kind")->DenseRange(0, 3)->Unit(benchmark::kMicrosecond);
+
+// Morton reorder of the particle store (every 10th rebuild): order, then permute every array.
+void BM_Reorder(benchmark::State& st) {
+  Scene s = mixture_scene(20000, 2.0);
+  Domain d = s.domain;
+  for (auto _ : st) {
+    auto perm = morton_order(s.ps.n, s.ps.x.data(), s.ps.y.data(), s.ps.z.data(), d,
+                             4.0 * s.ps.radius[0]);
+    s.ps.permute(perm);
+    benchmark::ClobberMemory();
+  }
+  st.SetItemsProcessed(st.iterations() * s.ps.n);
+}
+BENCHMARK(BM_Reorder)->Unit(benchmark::kMillisecond);
+
+// STREAM-style triad a = b + s c over arrays far larger than the caches: the memory bandwidth
+// the roofline in docs/performance.md is drawn against (24 bytes moved per element).
+void BM_StreamTriad(benchmark::State& st) {
+  const std::int64_t n = st.range(0);
+  AlignedVector<double> a(n, 0.0), b(n, 1.0), c(n, 2.0);
+  const double k = 3.0;
+  for (auto _ : st) {
+    double* pa = a.data();
+    const double *pb = b.data(), *pc = c.data();
+    TAMP_HOST_PARALLEL_FOR
+    for (std::int64_t i = 0; i < n; ++i) pa[i] = pb[i] + k * pc[i];
+    benchmark::ClobberMemory();
+  }
+  st.SetBytesProcessed(st.iterations() * n * 24);
+}
+BENCHMARK(BM_StreamTriad)->Arg(1 << 24)->Unit(benchmark::kMillisecond);
 }  // namespace
 
 BENCHMARK_MAIN();
