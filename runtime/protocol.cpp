@@ -604,10 +604,11 @@ void ProbeStage::finish(Scene& s) {
   res_.G0_contact = (lw_zz - lw0_zz_) / (2.0 * res_.gamma);
   // Quasi-static: the probe lasts kMinTransits elastic-wave transits or more (the kinetic
   // energy stays ~1e-6 of the elastic one up to 30 x the automatic rate, while G0 is already
-  // 17 % high at 16 x: docs/methods.md, "Where methods fail"), kinetic energy a negligible
+  // 5 % high at 12 transits and 18 % at 3: docs/methods.md, "Where methods fail"), kinetic
+  // energy a negligible
   // share of the stored elastic energy, and the two independent stress measures agree (a
   // periodic cell has only the contact stress).
-  constexpr double kMinTransits = 10.0;
+  constexpr double kMinTransits = 20.0;
   res_.quasi_static = res_.transit_times >= kMinTransits && res_.max_kinetic_ratio < 1e-4 &&
                       (cell || std::fabs(res_.G0 - res_.G0_contact) < 0.05 * std::fabs(res_.G0));
   res_.timing = timing;

@@ -174,10 +174,11 @@ TEST(FailureModes, FireTooLargeStepIsCappedAtTheCriticalStep) {
   for (double w : wall_stresses(s)) EXPECT_NEAR(w / p.confining_stress, 1.0, p.stress_tolerance);
 }
 
-// A probe too fast for quasi-static is flagged, in the JSON and the HDF5 result. At 16 x the
-// automatic rate (3 elastic-wave transits instead of 50) this sample's G0 comes out 17 % high
-// while the kinetic energy stays ~1e-6 of the elastic one and the wall and contact stresses
-// agree within 5 %: the flag rests on the probe's duration in transits (at least 10) as well.
+// A probe too fast for quasi-static is flagged, in the JSON and the HDF5 result. At 4 x and
+// 17 x the automatic rate (12 and 3 elastic-wave transits instead of 50) this sample's G0 comes
+// out 5 % and 18 % high while the kinetic energy stays ~1e-6 of the elastic one and the wall
+// and contact stresses agree within 5 %: the flag rests on the probe's duration in transits
+// (at least 20) as well.
 TEST(FailureModes, ProbeTooFastIsFlagged) {
   const fs::path cfg = write_scratch("fast.toml", dense_toml("fire")), out = scratch() / "fast.h5";
   auto probe = [&](const std::string& rate) {
@@ -189,11 +190,11 @@ TEST(FailureModes, ProbeTooFastIsFlagged) {
   const auto slow = probe("0");  // automatic
   EXPECT_TRUE(slow["probe_quasi_static"].get<bool>());
   EXPECT_NEAR(slow["probe_transit_times"].get<double>(), 50.0, 1e-9);
-  for (const std::string rate : {"0.026", "5.0"}) {
+  for (const std::string rate : {"0.0066", "0.026", "5.0"}) {
     SCOPED_TRACE(rate);
     const auto fast = probe(rate);
     EXPECT_FALSE(fast["probe_quasi_static"].get<bool>());
-    EXPECT_LT(fast["probe_transit_times"].get<double>(), 10.0);
+    EXPECT_LT(fast["probe_transit_times"].get<double>(), 20.0);
     std::printf("  strain rate %s 1/s: %.2g transits, G0 %+.1f %% against the automatic rate, "
                 "kinetic / elastic energy %.1e, G0_contact / G0 - 1 = %+.1f %%\n",
                 rate.c_str(), fast["probe_transit_times"].get<double>(),
