@@ -18,6 +18,8 @@
 #include <string_view>
 #include <type_traits>
 
+#include "runtime/utf8.hpp"
+
 namespace tamp {
 namespace {
 
@@ -347,7 +349,7 @@ void require_one_value(hid_t attr, const std::string& what) {
 }
 
 // Reads variable- or fixed-length string attributes (h5py writes either).
-std::string read_string(hid_t attr, const std::string& what) {
+std::string read_string_bytes(hid_t attr, const std::string& what) {
   Handle type(H5Aget_type(attr), H5Tclose);
   if (H5Tget_class(type.get()) != H5T_STRING) fail(what + " is not a string");
   require_one_value(attr, what);
@@ -372,6 +374,14 @@ std::string read_string(hid_t attr, const std::string& what) {
   if (H5Tget_strpad(type.get()) == H5T_STR_SPACEPAD)
     out.erase(out.find_last_not_of(' ') + 1);  // npos + 1 == 0 clears an all-space value
   return out;
+}
+
+// The strings go out as JSON (`tamp info`, sweep manifests) and TOML, both UTF-8. tamp writes
+// UTF-8, so anything else is damage: string data carries no checksum.
+std::string read_string(hid_t attr, const std::string& what) {
+  std::string text = read_string_bytes(attr, what);
+  if (!is_utf8(text)) fail(kCorrupt + " (" + what + " is not UTF-8 text)");
+  return text;
 }
 
 std::optional<std::string> read_root_string(hid_t file, const char* name) {
@@ -403,6 +413,8 @@ template <class Iterate>
 std::vector<std::string> names_in_order(Iterate iterate, const std::string& where) {
   Listing listing;
   if (iterate(listing) < 0) fail(kCorrupt + " (cannot list " + where + ")");
+  for (const auto& entry : listing)  // names become JSON keys and CSV columns, like read_string's
+    if (!is_utf8(entry.second)) fail(kCorrupt + " (a name in " + where + " is not UTF-8 text)");
   const bool tracked = std::all_of(listing.begin(), listing.end(),
                                    [](const auto& entry) { return entry.first >= 0; });
   if (!tracked)
