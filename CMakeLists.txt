@@ -122,9 +122,10 @@ if(TAMP_TESTS)
   # and passive waiting so oversubscribed threads do not spin.
   set(TAMP_TEST_ENVIRONMENT "OMP_NUM_THREADS=1;OMP_WAIT_POLICY=PASSIVE")
   if(TAMP_SANITIZE)
-    # libhdf5 mallocs absurd sizes read from damaged files and copes with NULL, as from glibc
-    # (ASan would abort); its own leaks on damaged files are suppressed (tools/lsan.supp).
-    list(APPEND TAMP_TEST_ENVIRONMENT "ASAN_OPTIONS=allocator_may_return_null=1"
+    # libhdf5 mallocs absurd sizes read from damaged files and copes with NULL: NULL above 2 GB,
+    # as under ulimit -v (tools/fuzz.sh says why); its own leaks on damaged files are
+    # suppressed (tools/lsan.supp).
+    list(APPEND TAMP_TEST_ENVIRONMENT "ASAN_OPTIONS=allocator_may_return_null=1:max_allocation_size_mb=2048"
          "LSAN_OPTIONS=suppressions=${CMAKE_SOURCE_DIR}/tools/lsan.supp:print_suppressions=0"
          "UBSAN_OPTIONS=print_stacktrace=1")
   endif()

@@ -50,6 +50,10 @@ struct PrepareConfig {
   long relax_steps = 20000;           // >= 0
   long relax_reset_interval = 10;     // >= 1
   double time_step_safety = 0.3;      // fraction of the critical step, (0, 2]
+  // Density scaling of relax and compression: every sphere lighter than mass_scaling x the
+  // lightest one gets that mass (moment of inertia 0.4 m r^2 with it); >= 1, 1 = off. The
+  // probe and every reported quantity use the true masses (material.density).
+  double mass_scaling = 1.0;
   long max_steps = 2000000;           // time-out, >= 1
   double servo_gain = 0.5;            // dimensionless (PFC wall servo relaxation), > 0
   double max_wall_speed = 0.0;        // m/s, >= 0; 0 = automatic

@@ -168,13 +168,21 @@ double reference_time_step(const Scene& s, double reference_stress) {
   // The lightest sphere with six contacts to a coarse neighbour (R* ~ r) under a contact force
   // of 4 sigma (2 r)^2: a floor on the stiffness that a sample at this stress will reach.
   const double rmin = min_radius(s);
-  const double f = 4.0 * reference_stress * 4.0 * rmin * rmin;
-  const double ov = std::pow(f / (s.material.normal_prefactor() * std::sqrt(rmin)), 2.0 / 3.0);
-  double k = hertz_normal_stiffness(s.material, rmin, ov);
-  if (s.tangential()) k += mindlin_tangential_stiffness(s.material, rmin, ov);
-  const double m = s.density * 4.0 / 3.0 * M_PI * rmin * rmin * rmin;
+  double r = rmin, m = s.density * 4.0 / 3.0 * M_PI * rmin * rmin * rmin;
+  if (s.mass_scaling > 1.0) {
+    // Density scaling (set_inertia): every sphere up to rmin cbrt(f) weighs f m(rmin), and the
+    // largest of them is the stiffest at that mass (this stiffness grows as r).
+    double rmax = 0.0;
+    for (std::int64_t i = 0; i < s.ps.n; ++i) rmax = std::max(rmax, s.ps.radius[i]);
+    r = std::min(rmin * std::cbrt(s.mass_scaling), rmax);
+    m *= s.mass_scaling;
+  }
+  const double f = 4.0 * reference_stress * 4.0 * r * r;
+  const double ov = std::pow(f / (s.material.normal_prefactor() * std::sqrt(r)), 2.0 / 3.0);
+  double k = hertz_normal_stiffness(s.material, r, ov);
+  if (s.tangential()) k += mindlin_tangential_stiffness(s.material, r, ov);
   double dt = std::sqrt(m / (6.0 * k));
-  if (s.tangential()) dt = std::min(dt, std::sqrt(0.4 * m * rmin * rmin / (6.0 * k * rmin * rmin)));
+  if (s.tangential()) dt = std::min(dt, std::sqrt(0.4 * m * r * r / (6.0 * k * r * r)));
   return dt;
 }
 
@@ -515,7 +523,13 @@ ProbeStage::ProbeStage(const ProbeSettings& p) : Stage("probe"), p_(p) {
 
 void ProbeStage::begin(Scene& s) {
   s.material.friction = p_.friction;
-  s.set_model(p_.sliding ? ContactModel::MindlinSliding : ContactModel::MindlinNoSlip);
+  // Sliding at zero friction caps every tangential spring at zero: without a tangential dashpot
+  // that is the frictionless model, which needs no springs, torques or rotations.
+  const bool frictionless =
+      p_.sliding && p_.friction == 0.0 && s.material.tangential_damping == 0.0;
+  s.set_model(frictionless ? ContactModel::Frictionless
+              : p_.sliding ? ContactModel::MindlinSliding
+                           : ContactModel::MindlinNoSlip);
   s.local_damping = p_.local_damping;
   s.compute_forces();
   const bool cell = s.periodic_cell();

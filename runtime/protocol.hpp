@@ -188,7 +188,8 @@ struct ProbeResult {
   StageTiming timing;
 };
 // Drained triaxial probe along z: axial walls strain at a constant rate, lateral walls hold
-// the confining stress by servo, contacts switch to Hertz-Mindlin (springs start at zero).
+// the confining stress by servo, contacts switch to Hertz-Mindlin (springs start at zero;
+// frictionless when sliding is allowed at zero friction: no springs, torques or rotations).
 // A negative shear_strain probes in axial extension (the amplitude study of docs/methods.md).
 // In a periodic cell the edge Lz strains at the rate and the cell servo holds sigma_xx and
 // sigma_yy; sigma1 is the cell's Love-Weber stress, so G0 = G0_contact, and with no second
@@ -216,7 +217,8 @@ ProbeResult triaxial_probe(Scene& s, const ProbeSettings& p, History& h, Progres
 
 // Critical step of the lightest sphere with six contacts at the overlap that a stress of
 // `reference_stress` gives it: the current stiffness underestimates it while overlaps are
-// still growing (a sample just touching has k -> 0).
+// still growing (a sample just touching has k -> 0). With density scaling (s.mass_scaling = f)
+// the sphere is the largest one at the floor mass, and the step grows by f^(1/3).
 double reference_time_step(const Scene& s, double reference_stress);
 // Sets s.dt = safety x min(current critical step, reference step).
 void update_time_step(Scene& s, double safety, double reference_stress);

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <filesystem>
 #include <numeric>
 #include <sstream>
@@ -261,6 +262,8 @@ void record_final(const Config& cfg, const Scene& s, const PsdStats& psd, nlohma
     j[f == 0 ? "Cu_coarse" : "Cu_fines"] = pf.cu_defined ? nlohmann::json(pf.cu) : nlohmann::json(nullptr);
   }
   j["confining_stress"] = cfg.prepare.confining_stress;
+  j["density"] = s.density;  // the material's: every mass after the preparation comes from it
+  j["mass_scaling"] = cfg.prepare.mass_scaling;
   j["boundary"] = cfg.sample.boundary;
   j["shear_modulus_particle"] = cfg.material.shear_modulus;
   j["steps"] = s.step_count;
@@ -313,6 +316,7 @@ struct RunState {
   nlohmann::json summary;  // the result fields known so far
   std::uint64_t stage = 0; // index of the stage in progress
   double wall_s = 0.0;     // s, wall time of the earlier sessions of a resumed run
+  double cpu_s = 0.0;      // s, CPU time (all threads) of the earlier sessions
 };
 
 void run_state_io(StateIO& a, std::string& config_text, RunState& r,
@@ -327,6 +331,7 @@ void run_state_io(StateIO& a, std::string& config_text, RunState& r,
   if (!a.saving()) r.summary = nlohmann::json::parse(summary);
   a("stage", r.stage);
   a("wall_s", r.wall_s);
+  if (a.saving() || a.has("cpu_s")) a("cpu_s", r.cpu_s);
   r.scene.io(a);
   for (std::size_t c = 0; c < r.history.names.size(); ++c)
     a("history." + r.history.names[c], r.history.columns[c]);
@@ -384,6 +389,7 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path, int 
 nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
                             const RunOptions& opt) {
   const auto t0 = std::chrono::steady_clock::now();
+  const std::clock_t c0 = std::clock();
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
   check_run_memory(cfg, machine_memory_limit());  // before anything is read or allocated
   const PrepareSettings ps = prepare_settings(cfg);
@@ -420,6 +426,7 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
   if (!resumed) {
     Built b = build_scene(cfg);
     r.scene = std::move(b.scene);
+    if (cfg.prepare.mass_scaling > 1.0) set_inertia(r.scene, cfg.prepare.mass_scaling);
     record_generation(b, r.summary);
   }
   Scene& s = r.scene;
@@ -432,13 +439,18 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
   const auto session_s = [&] {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   };
+  const auto session_cpu_s = [&] {
+    return static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
+  };
   const auto save = [&] {
-    const double before = r.wall_s;
+    const double before = r.wall_s, cpu_before = r.cpu_s;
     r.wall_s += session_s();
+    r.cpu_s += session_cpu_s();
     StateIO a;
     std::string text = cfg.text;
     run_state_io(a, text, r, stages);
     r.wall_s = before;
+    r.cpu_s = cpu_before;
     a.write(ckpt);
     last_save = std::chrono::steady_clock::now();
     last_saved_step = s.step_count;
@@ -472,6 +484,12 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
   for (; r.stage < stages.size(); ++r.stage) {
     Stage& stage = *stages[r.stage];
     run_stage(stage, s, r.history, progress, at_boundary);
+    if ((&stage == &compress || &stage == &fire) && s.mass_scaling > 1.0) {
+      // Density scaling ends with the preparation: the probe runs with the true masses, at
+      // their time step (the equilibrium reached does not depend on the masses).
+      set_inertia(s, 1.0);
+      update_time_step(s, cfg.prepare.time_step_safety, cfg.prepare.confining_stress);
+    }
     if (&stage == &compress || &stage == &fire) record_prepared(s, r.summary);
     if (&stage == &probe) record_probe(probe.result(), r.summary);
     if (&stage == &linear) {
@@ -489,6 +507,8 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
   const PsdStats psd = psd_stats(diam);
   record_final(cfg, s, psd, j);
   j["wall_s"] = r.wall_s + session_s();
+  // What a run costs on a shared machine: wall time grows with the load, CPU time much less.
+  j["cpu_s"] = r.cpu_s + session_cpu_s();
   if (!out_path.empty()) {
     write_result(out_path, result_data(cfg, s, r.history, psd, j));
     // Only once the result is in place: a kill in between leaves both, and a resume redoes

@@ -243,6 +243,7 @@ void Scene::io(StateIO& a) {
   a("material.normal_damping", material.normal_damping);
   a("material.tangential_damping", material.tangential_damping);
   a("density", density);
+  if (a.saving() || a.has("mass_scaling")) a("mass_scaling", mass_scaling);
   int m = static_cast<int>(model);
   a("model", m);
   if (m < 0 || m > static_cast<int>(ContactModel::MindlinNoSlip))
@@ -527,6 +528,22 @@ double critical_time_step(const Scene& s) {
     if (kr[i] > 0.0) dt = std::min(dt, std::sqrt(1.0 / (ps.inv_inertia[i] * kr[i])));
   }
   return dt;
+}
+
+void set_inertia(Scene& s, double mass_scaling) {
+  ParticleStore& ps = s.ps;
+  double rmin = 1e300;
+  for (std::int64_t i = 0; i < ps.n; ++i) rmin = std::min(rmin, ps.radius[i]);
+  const double floor = mass_scaling * s.density * 4.0 / 3.0 * M_PI * rmin * rmin * rmin;
+  for (std::int64_t i = 0; i < ps.n; ++i) {
+    const double r = ps.radius[i];
+    ps.set_sphere(i, r, s.density);
+    if (mass_scaling > 1.0 && 1.0 / ps.inv_mass[i] < floor) {
+      ps.inv_mass[i] = 1.0 / floor;
+      ps.inv_inertia[i] = 1.0 / (0.4 * floor * r * r);
+    }
+  }
+  s.mass_scaling = mass_scaling;
 }
 
 void stability_guard(const Scene& s) {

@@ -34,6 +34,7 @@ struct Scene {
   WallSet walls;
   HertzMaterial material;
   double density = 2650.0;  // kg/m^3
+  double mass_scaling = 1.0;  // inertia floor of the preparation (set_inertia); 1: true masses
   ContactModel model = ContactModel::Frictionless;
   bool rotation = false;    // integrate angular velocity (automatic for Mindlin models)
   double dt = 0.0;          // s
@@ -119,6 +120,10 @@ std::array<double, 6> wall_forces_total(const Scene& s);
 std::vector<std::int32_t> contacts_per_particle(const Scene& s);
 // Critical time step: min over particles of sqrt(m / sum k) (and sqrt(I / sum kt c^2)), s.
 double critical_time_step(const Scene& s);
+// Sets every sphere's mass and moment of inertia from its radius and s.density, the mass raised
+// to at least mass_scaling x the lightest sphere's (density scaling; 1: the true masses), and
+// s.mass_scaling, which reference_time_step reads.
+void set_inertia(Scene& s, double mass_scaling);
 // Checks for non-finite state and velocity blow-up; throws InstabilityError naming the cause.
 void stability_guard(const Scene& s);
 

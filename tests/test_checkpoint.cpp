@@ -77,14 +77,14 @@ bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
   return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
 }
 
-// Bitwise equality of two result files, except wall-clock times and the thread count.
+// Bitwise equality of two result files, except wall-clock and CPU times and the thread count.
 void expect_same_result(const ResultData& a, const ResultData& b, const std::string& what) {
   EXPECT_EQ(a.config_text, b.config_text) << what;
   ASSERT_EQ(a.scalars.size(), b.scalars.size()) << what;
   for (std::size_t k = 0; k < a.scalars.size(); ++k) {
     const auto& [name, va] = a.scalars[k];
     ASSERT_EQ(name, b.scalars[k].first) << what;
-    if (name.rfind("wall_s", 0) == 0 || name == "threads") continue;
+    if (name.rfind("wall_s", 0) == 0 || name == "cpu_s" || name == "threads") continue;
     EXPECT_EQ(std::memcmp(&va, &b.scalars[k].second, sizeof va), 0)
         << what << ": /results " << name << " " << va << " vs " << b.scalars[k].second;
   }

@@ -30,8 +30,8 @@ nlohmann::json last_json_line(const std::string& cmd, const fs::path& out) {
 void expect_same_numbers(const nlohmann::json& a, const nlohmann::json& b) {
   int compared = 0;
   for (auto& [k, v] : a.items()) {
-    if (k.rfind("wall_s", 0) == 0 || k == "particle_steps_per_s" || k == "kernel" ||
-        k == "threads")
+    if (k.rfind("wall_s", 0) == 0 || k == "cpu_s" || k == "particle_steps_per_s" ||
+        k == "kernel" || k == "threads")
       continue;
     ASSERT_TRUE(b.contains(k)) << k;
     EXPECT_EQ(v.dump(), b[k].dump()) << k;  // dump() prints doubles round-trip exactly

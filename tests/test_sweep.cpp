@@ -129,7 +129,7 @@ void expect_same_sweep(const fs::path& ref, const fs::path& dir) {
     EXPECT_TRUE(a[r].count("sample.fines_content") && a[r].count("sample.seed") &&
                 a[r].count("G0"));
     for (const auto& [col, cell] : a[r]) {
-      if (col.rfind("wall_s", 0) == 0) continue;
+      if (col.rfind("wall_s", 0) == 0 || col == "cpu_s") continue;
       EXPECT_EQ(b[r].at(col), cell) << "row " << r << " column " << col;
     }
   }

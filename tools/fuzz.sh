@@ -35,9 +35,11 @@ DICT=()
 # One OpenMP thread: the readers are serial, and the machine is shared. Leaks are reported
 # (libFuzzer's -detect_leaks); UBSan findings abort like ASan's.
 export OMP_NUM_THREADS=1
-# allocator_may_return_null: libhdf5 mallocs sizes read from damaged metadata (8 EB) and copes
-# with NULL, as glibc's malloc returns; ASan would abort there instead.
-export ASAN_OPTIONS=${ASAN_OPTIONS:-abort_on_error=1:detect_stack_use_after_return=1:allocator_may_return_null=1}
+# libhdf5 mallocs sizes read from damaged metadata (16 GB, 8 EB) before it reads the bytes, and
+# copes with NULL. Without ASan that is virtual memory freed at once (or NULL under ulimit -v);
+# ASan would abort, or spend seconds poisoning the shadow: so NULL above 2 GB, as under a 2 GB
+# ulimit. Allocations from 256 MB to 2 GB are libFuzzer findings (-malloc_limit_mb below).
+export ASAN_OPTIONS=${ASAN_OPTIONS:-abort_on_error=1:detect_stack_use_after_return=1:allocator_may_return_null=1:max_allocation_size_mb=2048}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 # Known leaks inside libhdf5 on damaged files (each listed and explained in the file).
 export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/tools/lsan.supp:print_suppressions=0}
