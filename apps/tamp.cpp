@@ -165,8 +165,8 @@ int main(int argc, char** argv) {
   auto* fit = app.add_subcommand("fit", "Cu^m fits of the paper's Eqs. (4)-(9) over results");
   fit->add_option("results", fit_inputs, "sweep directory, .h5 result files or summary.csv")->required();
   fit->add_option("-o,--output", fit_out, "FIT.json (FIT.md beside it; default DIR/fit.json)");
-  auto* fit_cu_f = fit->add_option("--cu-f", cu_f, "Cu of the fines (default: mean of the runs' Cu_fines)");
-  auto* fit_cu_c = fit->add_option("--cu-c", cu_c, "Cu of the coarse (default: mean of the runs' Cu_coarse)");
+  auto* fit_cu_f = fit->add_option("--cu-f", cu_f, "Cu of the fines (default: mean of the runs' Cu_fines weighted by n_fines)");
+  auto* fit_cu_c = fit->add_option("--cu-c", cu_c, "Cu of the coarse (default: mean of the runs' Cu_coarse weighted by n_coarse)");
   fit->add_option("--holdout", fit_opt.holdout, "PSR values kept out of Eqs. (8)-(9), validated")
       ->capture_default_str();
   fit->add_flag("--no-holdout", no_holdout, "hold no PSR out");

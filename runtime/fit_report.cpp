@@ -53,15 +53,27 @@ std::vector<PsrGroup> group_by_psr(const std::vector<Point>& pts) {
 // The given value, else the mean of the runs' value of one fraction.
 std::pair<double, std::string> fraction_cu(const std::optional<double>& given, const char* option,
                                            const std::vector<Point>& pts,
-                                           std::optional<double> RunRow::*field, const char* column) {
+                                           std::optional<double> RunRow::*field,
+                                           std::optional<double> RunRow::*count, const char* column,
+                                           const char* count_column) {
   if (given) return {*given, std::string("given (") + option + ")"};
-  double sum = 0.0;
+  // Weighted by the spheres of that fraction: a high-PSR sample with one or two coarse spheres
+  // has a Cu of ~1 that says nothing about the fraction's grading, a pure sample of 2000
+  // spheres a Cu within 1 % of the generator's. Unweighted when any run lacks the count.
+  bool counted = true;
+  for (const Point& p : pts)
+    if (p.row->*field && !(p.row->*count && *(p.row->*count) > 0.0)) counted = false;
+  double sum = 0.0, weight = 0.0;
   std::size_t n = 0;
   for (const Point& p : pts)
-    if (p.row->*field) sum += *(p.row->*field), ++n;
+    if (p.row->*field) {
+      const double w = counted ? *(p.row->*count) : 1.0;
+      sum += w * *(p.row->*field), weight += w, ++n;
+    }
   if (n == 0)
     throw FitError(std::string("no run has ") + column + " (Cu of that fraction alone); give " + option);
-  return {sum / static_cast<double>(n), "mean of " + std::to_string(n) + " runs' " + column};
+  return {sum / weight, "mean of " + std::to_string(n) + " runs' " + column +
+                            (counted ? std::string(" weighted by ") + count_column : std::string())};
 }
 
 // e against Cu^m: Spearman's rho and whether e falls strictly as Cu^m rises (every pair).
@@ -151,8 +163,10 @@ json fit_runs(const RunTable& table, const FitOptions& opt) {
                                      : " (" + excluded[0]["source"].get<std::string>() + ": " +
                                            excluded[0]["reason"].get<std::string>() + ")"));
 
-  const auto [cu_f, cu_f_source] = fraction_cu(opt.cu_f, "--cu-f", pts, &RunRow::cu_fines, "Cu_fines");
-  const auto [cu_c, cu_c_source] = fraction_cu(opt.cu_c, "--cu-c", pts, &RunRow::cu_coarse, "Cu_coarse");
+  const auto [cu_f, cu_f_source] = fraction_cu(opt.cu_f, "--cu-f", pts, &RunRow::cu_fines, &RunRow::n_fines,
+                                             "Cu_fines", "n_fines");
+  const auto [cu_c, cu_c_source] = fraction_cu(opt.cu_c, "--cu-c", pts, &RunRow::cu_coarse, &RunRow::n_coarse,
+                                             "Cu_coarse", "n_coarse");
   out["Cu_f"] = cu_f;
   out["Cu_c"] = cu_c;
   out["Cu_f_source"] = cu_f_source;

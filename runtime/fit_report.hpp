@@ -3,7 +3,8 @@
 //
 // Steps of fit_runs, all from the runs' own numbers (never the paper's constants):
 //   1. Cu^m of each run by Eq. (4) from its G0, CN_m, sigma0 and Gp (SI in, paper units inside).
-//   2. Cu_f, Cu_c: the given values, else the mean of the runs' Cu_fines / Cu_coarse.
+//   2. Cu_f, Cu_c: the given values, else the mean of the runs' Cu_fines / Cu_coarse,
+//      weighted by each run's n_fines / n_coarse.
 //   3. For each PSR, a and b of Eq. (7) with R^2; a PSR that cannot be fitted gets a
 //      "skipped" reason instead of numbers.
 //   4. a and b against ln(PSR), Eqs. (8)-(9), over the fitted PSR values not held out.

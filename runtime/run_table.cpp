@@ -61,6 +61,8 @@ std::string fill_row(RunRow& row, Lookup&& value, const std::string& where) {
   row.seed = value("seed");
   row.cu_coarse = value("Cu_coarse");
   row.cu_fines = value("Cu_fines");
+  row.n_coarse = value("n_coarse");
+  row.n_fines = value("n_fines");
   auto out_of_range = [&](const char* name, double v, const char* range) {
     std::ostringstream s;
     s << name << " = " << v << " is outside " << range;

@@ -19,6 +19,7 @@ struct RunRow {
   double shear_modulus_particle = 0;  // Pa
   std::optional<double> seed;
   std::optional<double> cu_coarse, cu_fines;  // Cu of each fraction alone; absent when empty
+  std::optional<double> n_coarse, n_fines;    // spheres in each fraction (weights of the Cu means)
 };
 
 // A row that was read but cannot enter the fit (a required value is null / NaN).

@@ -330,6 +330,30 @@ TEST(FitRuns, NoisySeedsAndOverrides) {
   EXPECT_EQ(fit.dump().find(":null"), std::string::npos);
 }
 
+// Cu_f and Cu_c default to the runs' values weighted by their sphere counts: a sample with two
+// coarse spheres (Cu_coarse ~1) barely moves the coarse grading's Cu; without counts, a plain mean.
+TEST(FitRuns, FractionCuWeightedBySphereCount) {
+  tamp::RunTable t;
+  t.rows = synthetic_runs({2.0, 3.0, 7.5, 9.0});
+  for (auto& r : t.rows) {
+    r.n_coarse = 1000.0 * (1.0 - r.fines_content);
+    r.n_fines = 1000.0 * r.fines_content;
+  }
+  t.rows[9].cu_coarse = 1.0;  // PSR 2, FC 0.9: 100 coarse spheres with a Cu of 1
+  double sw = 0.0, swc = 0.0, plain = 0.0;
+  int n = 0;
+  for (const auto& r : t.rows)
+    if (r.cu_coarse) sw += *r.n_coarse, swc += *r.n_coarse * *r.cu_coarse, plain += *r.cu_coarse, ++n;
+  json fit = tamp::fit_runs(t, {});
+  EXPECT_NEAR(fit["Cu_c"].get<double>(), swc / sw, 1e-12);
+  EXPECT_NE(fit["Cu_c_source"].get<std::string>().find("weighted by n_coarse"), std::string::npos);
+  EXPECT_NEAR(fit["Cu_f"].get<double>(), kCuF, 1e-12);
+  t.rows[3].n_coarse.reset();  // a run without its count: the plain mean of every run
+  fit = tamp::fit_runs(t, {});
+  EXPECT_NEAR(fit["Cu_c"].get<double>(), plain / n, 1e-12);
+  EXPECT_EQ(fit["Cu_c_source"].get<std::string>().find("weighted"), std::string::npos);
+}
+
 // Bad data: a clear error or a per-PSR "skipped" reason, never a NaN.
 TEST(FitRuns, TooFewPointsSinglePsrAndBadRunsAreReported) {
   tamp::RunTable single;

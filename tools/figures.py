@@ -1,11 +1,13 @@
 #!/usr/bin/python3
 """Figures of the paper (Figs. 2, 4-12, 14) drawn from tamp's own sweep results.
 
-    tools/figures.py DIR [-o OUTDIR] [--fit FIT.json] [--counts-psr 7.5]
+    tools/figures.py DIR [DIR...] [-o OUTDIR] [--fit FIT.json] [--counts-psr 7.5]
 
-Reads DIR/summary.csv (one row per run: `tamp sweep`), the /psd datasets of DIR/*.h5 (Fig. 2)
-and the `tamp fit` JSON (DIR/fit.json unless --fit; Figs. 9-12 and 14). Writes one PNG per
-figure into OUTDIR (default DIR/figures), named like fig04_G0_vs_FC.png. Points are the mean
+Reads DIR/summary.csv of each sweep directory (one row per run: `tamp sweep`; several
+directories are drawn together, e.g. the fit grid and the PSR 9 validation), the /psd datasets
+of DIR/*.h5 (Fig. 2) and the `tamp fit` JSON (the first DIR's fit.json unless --fit; Figs. 9-12
+and 14). Writes one PNG per figure into OUTDIR (default: the first DIR's figures/), named like
+fig04_G0_vs_FC.png. Points are the mean
 over seeds at each (PSR, FC) with +- one standard deviation as error bars where there are
 several seeds. Units: G0 in MPa, G0 / sigma0^(1/3) in MPa / kPa^(1/3) (the paper's), FC in %.
 Debian packages: python3-matplotlib, python3-h5py, python3-numpy.
@@ -116,11 +118,12 @@ def against_fc(series, ylabel, title, outdir, name):
     return save(fig, outdir, name)
 
 
-def fig02_psd(directory, outdir):
+def fig02_psd(directories, outdir):
     import h5py
 
     curves = defaultdict(dict)  # psr -> fc -> (diameter mm, passing %), first file per point
-    for path in sorted(glob.glob(os.path.join(directory, "*.h5"))):
+    paths = [p for d in directories for p in sorted(glob.glob(os.path.join(d, "*.h5")))]
+    for path in paths:
         with h5py.File(path, "r") as f:
             if "psd" not in f or "results" not in f:
                 continue
@@ -130,7 +133,7 @@ def fig02_psd(directory, outdir):
             if key not in curves[psr]:
                 curves[psr][key] = (1e3 * f["psd/diameter"][()], 100 * f["psd/passing"][()])
     if not curves:
-        return None, "no .h5 file with /psd in " + directory
+        return None, "no .h5 file with /psd in " + ", ".join(directories)
     psrs = sorted(curves)
     fig, axes = plt.subplots(1, len(psrs), figsize=(4.5 * len(psrs), 4), squeeze=False)
     cmap = plt.get_cmap("viridis")
@@ -278,17 +281,21 @@ def fig14_e_vs_cum(fit, outdir):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("dir", help="sweep directory with summary.csv (and the runs' .h5 files)")
-    ap.add_argument("-o", "--outdir", help="where the PNGs go (default DIR/figures)")
-    ap.add_argument("--fit", help="tamp fit JSON (default DIR/fit.json)")
+    ap.add_argument("dir", nargs="+",
+                    help="sweep directories with summary.csv (and the runs' .h5 files)")
+    ap.add_argument("-o", "--outdir", help="where the PNGs go (default: the first DIR's figures/)")
+    ap.add_argument("--fit", help="tamp fit JSON (default: the first DIR's fit.json)")
     ap.add_argument("--counts-psr", type=float, default=7.5, help="PSR of Fig. 6 (nearest present)")
     args = ap.parse_args()
 
-    summary = os.path.join(args.dir, "summary.csv")
-    if not os.path.isfile(summary):
-        die(f"{summary}: no such file (run `tamp sweep` first)")
-    rows = read_summary(summary)
-    outdir = args.outdir or os.path.join(args.dir, "figures")
+    rows = []
+    for d in args.dir:
+        summary = os.path.join(d, "summary.csv")
+        if not os.path.isfile(summary):
+            die(f"{summary}: no such file (run `tamp sweep` first)")
+        rows += read_summary(summary)
+    first = args.dir[0]
+    outdir = args.outdir or os.path.join(first, "figures")
     os.makedirs(outdir, exist_ok=True)
     written, skipped = [], []
 
@@ -306,7 +313,7 @@ def main():
     keep(against_fc(collect(rows, lambda r: r["void_ratio"]), "void ratio e", "Void ratio against FC",
                     outdir, "fig08_e_vs_FC"))
 
-    fit_path = args.fit or os.path.join(args.dir, "fit.json")
+    fit_path = args.fit or os.path.join(first, "fit.json")
     if os.path.isfile(fit_path):
         with open(fit_path) as f:
             try:
@@ -326,7 +333,7 @@ def main():
     elif args.fit:
         die(f"{args.fit}: no such file")
     else:
-        skipped.append(f"Figs. 9-12 and 14: no {fit_path} (run `tamp fit {args.dir}` first)")
+        skipped.append(f"Figs. 9-12 and 14: no {fit_path} (run `tamp fit {' '.join(args.dir)}` first)")
 
     for why in skipped:
         print(f"figures.py: skipped: {why}", file=sys.stderr)
