@@ -33,15 +33,18 @@ struct MindlinNoSlip {
 // Per-pair state and outputs, aligned with the pair list.
 struct PairState {
   AlignedVector<double> fx, fy, fz;     // contact force on the pair's first member, N
-  AlignedVector<double> tix, tiy, tiz;  // torque on the first member, N m
-  AlignedVector<double> tjx, tjy, tjz;  // torque on the second member, N m
+  // n x (tangential force on the first member), N, and the overlap, m: the gather turns them
+  // into the torques (r_i - overlap / 2) q on the first member and (r_j - overlap / 2) q on the
+  // second, the very products the kernel would form, so storing 4 doubles instead of the 6
+  // torque components changes no bit of any result.
+  AlignedVector<double> qx, qy, qz;
+  AlignedVector<double> ov;
   AlignedVector<double> fn;             // elastic normal force (0: not touching), N
   AlignedVector<double> sx, sy, sz;     // tangential spring = tangential force on first, N
   void resize(std::int64_t npairs, bool tangential) {
     const std::size_t p = padded_size(static_cast<std::size_t>(npairs));
     for (auto* a : {&fx, &fy, &fz, &fn}) a->assign(p, 0.0);
-    for (auto* a : {&tix, &tiy, &tiz, &tjx, &tjy, &tjz, &sx, &sy, &sz})
-      a->assign(tangential ? p : 0, 0.0);
+    for (auto* a : {&qx, &qy, &qz, &ov, &sx, &sy, &sz}) a->assign(tangential ? p : 0, 0.0);
   }
 };
 
@@ -73,8 +76,7 @@ void pair_forces_range(std::int64_t p_begin, std::int64_t p_end, const PairList&
   const double *wx = ps.wx.data(), *wy = ps.wy.data(), *wz = ps.wz.data();
   const double* im = ps.inv_mass.data();
   double *fx = st.fx.data(), *fy = st.fy.data(), *fz = st.fz.data(), *fn_out = st.fn.data();
-  double *tix = st.tix.data(), *tiy = st.tiy.data(), *tiz = st.tiz.data();
-  double *tjx = st.tjx.data(), *tjy = st.tjy.data(), *tjz = st.tjz.data();
+  double *qxo = st.qx.data(), *qyo = st.qy.data(), *qzo = st.qz.data(), *ovo = st.ov.data();
   double *sx = st.sx.data(), *sy = st.sy.data(), *sz = st.sz.data();
   const MinImage box(domain);
   const double cn = mat.normal_prefactor(), ct = mat.tangential_prefactor();
@@ -88,9 +90,8 @@ void pair_forces_range(std::int64_t p_begin, std::int64_t p_end, const PairList&
 
   TAMP_TARGET_FOR(map(to : pi[0:np], pj[0:np], x[0:n], y[0:n], z[0:n], r[0:n], vx[0:nv],
                       vy[0:nv], vz[0:nv], wx[0:nw], wy[0:nw], wz[0:nw], im[0:nm])
-                  map(tofrom : fx[0:np], fy[0:np], fz[0:np], fn_out[0:np], tix[0:nt],
-                      tiy[0:nt], tiz[0:nt], tjx[0:nt], tjy[0:nt], tjz[0:nt], sx[0:nt],
-                      sy[0:nt], sz[0:nt]))
+                  map(tofrom : fx[0:np], fy[0:np], fz[0:np], fn_out[0:np], qxo[0:nt],
+                      qyo[0:nt], qzo[0:nt], ovo[0:nt], sx[0:nt], sy[0:nt], sz[0:nt]))
   for (std::int64_t p = p_begin; p < p_end; ++p) {
     const std::int32_t i = pi[p], j = pj[p];
     double dx = min_image(x[j] - x[i], box.lx, box.px);
@@ -101,7 +102,7 @@ void pair_forces_range(std::int64_t p_begin, std::int64_t p_end, const PairList&
     if (d2 >= rsum * rsum) {
       fx[p] = fy[p] = fz[p] = fn_out[p] = 0.0;
       if constexpr (Model::tangential) {
-        tix[p] = tiy[p] = tiz[p] = tjx[p] = tjy[p] = tjz[p] = 0.0;
+        qxo[p] = qyo[p] = qzo[p] = ovo[p] = 0.0;
         sx[p] = sy[p] = sz[p] = 0.0;
       }
       continue;
@@ -180,12 +181,10 @@ void pair_forces_range(std::int64_t p_begin, std::int64_t p_end, const PairList&
       Fy += fty;
       Fz += ftz;
       const double qx = ny * ftz - nz * fty, qy = nz * ftx - nx * ftz, qz = nx * fty - ny * ftx;
-      tix[p] = ci * qx;
-      tiy[p] = ci * qy;
-      tiz[p] = ci * qz;
-      tjx[p] = cj * qx;
-      tjy[p] = cj * qy;
-      tjz[p] = cj * qz;
+      qxo[p] = qx;
+      qyo[p] = qy;
+      qzo[p] = qz;
+      ovo[p] = overlap;
     }
     fx[p] = Fx;
     fy[p] = Fy;
@@ -209,13 +208,13 @@ void gather_forces(const PairList& list, const PairState& st, ParticleStore& ps)
   const std::int64_t* ts = list.trow_start.data();
   const std::int32_t* tp = list.tpair.data();
   const double *fx = st.fx.data(), *fy = st.fy.data(), *fz = st.fz.data();
-  const double *tix = st.tix.data(), *tiy = st.tiy.data(), *tiz = st.tiz.data();
-  const double *tjx = st.tjx.data(), *tjy = st.tjy.data(), *tjz = st.tjz.data();
+  const double *qx = st.qx.data(), *qy = st.qy.data(), *qz = st.qz.data(), *ov = st.ov.data();
+  const double* rad = ps.radius.data();
   double *Fx = ps.fx.data(), *Fy = ps.fy.data(), *Fz = ps.fz.data();
   double *Tx = ps.tx.data(), *Ty = ps.ty.data(), *Tz = ps.tz.data();
   [[maybe_unused]] const std::int64_t np = list.size(), nt = Torques ? np : 0, na = Torques ? n : 0;
   TAMP_TARGET_FOR(map(to : rs[0:n + 1], ts[0:n + 1], tp[0:np], fx[0:np], fy[0:np], fz[0:np],
-                      tix[0:nt], tiy[0:nt], tiz[0:nt], tjx[0:nt], tjy[0:nt], tjz[0:nt])
+                      qx[0:nt], qy[0:nt], qz[0:nt], ov[0:nt], rad[0:na])
                   map(tofrom : Fx[0:n], Fy[0:n], Fz[0:n], Tx[0:na], Ty[0:na], Tz[0:na]))
   for (std::int64_t a = 0; a < n; ++a) {
     double gx = 0, gy = 0, gz = 0, hx = 0, hy = 0, hz = 0;
@@ -224,9 +223,10 @@ void gather_forces(const PairList& list, const PairState& st, ParticleStore& ps)
       gy += fy[p];
       gz += fz[p];
       if constexpr (Torques) {
-        hx += tix[p];
-        hy += tiy[p];
-        hz += tiz[p];
+        const double c = rad[a] - 0.5 * ov[p];  // the kernel's ci, to the bit
+        hx += c * qx[p];
+        hy += c * qy[p];
+        hz += c * qz[p];
       }
     }
     for (std::int64_t k = ts[a]; k < ts[a + 1]; ++k) {
@@ -235,9 +235,10 @@ void gather_forces(const PairList& list, const PairState& st, ParticleStore& ps)
       gy -= fy[p];
       gz -= fz[p];
       if constexpr (Torques) {
-        hx += tjx[p];
-        hy += tjy[p];
-        hz += tjz[p];
+        const double c = rad[a] - 0.5 * ov[p];  // the kernel's cj: a is the second member
+        hx += c * qx[p];
+        hy += c * qy[p];
+        hz += c * qz[p];
       }
     }
     Fx[a] = gx;

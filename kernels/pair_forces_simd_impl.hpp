@@ -29,8 +29,7 @@ std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
   const double *vx = ps.vx.data(), *vy = ps.vy.data(), *vz = ps.vz.data();
   const double *wx = ps.wx.data(), *wy = ps.wy.data(), *wz = ps.wz.data();
   double *fx = st.fx.data(), *fy = st.fy.data(), *fz = st.fz.data(), *fn_out = st.fn.data();
-  double *tix = st.tix.data(), *tiy = st.tiy.data(), *tiz = st.tiz.data();
-  double *tjx = st.tjx.data(), *tjy = st.tjy.data(), *tjz = st.tjz.data();
+  double *qxo = st.qx.data(), *qyo = st.qy.data(), *qzo = st.qz.data(), *ovo = st.ov.data();
   double *sx = st.sx.data(), *sy = st.sy.data(), *sz = st.sz.data();
   const MinImage box(domain);
   const B cn(mat.normal_prefactor()), ct(mat.tangential_prefactor()), mu(mat.friction);
@@ -58,7 +57,7 @@ std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
       zero.store_aligned(fx + p), zero.store_aligned(fy + p), zero.store_aligned(fz + p);
       zero.store_aligned(fn_out + p);
       if constexpr (Model::tangential)
-        for (double* a : {tix, tiy, tiz, tjx, tjy, tjz, sx, sy, sz}) zero.store_aligned(a + p);
+        for (double* a : {qxo, qyo, qzo, ovo, sx, sy, sz}) zero.store_aligned(a + p);
       continue;
     }
     // Lanes not touching compute garbage (sqrt of a negative overlap): masked at the stores.
@@ -126,12 +125,10 @@ std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
       Fy = Fy + s_y;
       Fz = Fz + s_z;
       const B qx = ny * s_z - nz * s_y, qy = nz * s_x - nx * s_z, qz = nx * s_y - ny * s_x;
-      xsimd::select(touching, ci * qx, zero).store_aligned(tix + p);
-      xsimd::select(touching, ci * qy, zero).store_aligned(tiy + p);
-      xsimd::select(touching, ci * qz, zero).store_aligned(tiz + p);
-      xsimd::select(touching, cj * qx, zero).store_aligned(tjx + p);
-      xsimd::select(touching, cj * qy, zero).store_aligned(tjy + p);
-      xsimd::select(touching, cj * qz, zero).store_aligned(tjz + p);
+      xsimd::select(touching, qx, zero).store_aligned(qxo + p);
+      xsimd::select(touching, qy, zero).store_aligned(qyo + p);
+      xsimd::select(touching, qz, zero).store_aligned(qzo + p);
+      xsimd::select(touching, overlap, zero).store_aligned(ovo + p);
     }
     xsimd::select(touching, Fx, zero).store_aligned(fx + p);
     xsimd::select(touching, Fy, zero).store_aligned(fy + p);

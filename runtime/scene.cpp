@@ -66,8 +66,7 @@ void Scene::set_model(ContactModel m) {
   if (tangential() && !state_tangential_) {
     // Springs start at zero: the probe switches models on a prepared, frictionless sample.
     const std::int64_t np = list.size();
-    for (auto* a : {&state.tix, &state.tiy, &state.tiz, &state.tjx, &state.tjy, &state.tjz,
-                    &state.sx, &state.sy, &state.sz})
+    for (auto* a : {&state.qx, &state.qy, &state.qz, &state.ov, &state.sx, &state.sy, &state.sz})
       a->assign(padded_size(static_cast<std::size_t>(np)), 0.0);
     state_tangential_ = true;
   }
@@ -192,9 +191,8 @@ template <class F>
 void Scene::for_each_device_array(F&& f) {
   for (auto* a : ps.double_arrays()) f(*a);
   f(list.row_start), f(list.pair_i), f(list.pair_j), f(list.trow_start), f(list.tpair);
-  for (auto* a : {&state.fx, &state.fy, &state.fz, &state.fn, &state.tix, &state.tiy,
-                  &state.tiz, &state.tjx, &state.tjy, &state.tjz, &state.sx, &state.sy,
-                  &state.sz})
+  for (auto* a : {&state.fx, &state.fy, &state.fz, &state.fn, &state.qx, &state.qy,
+                  &state.qz, &state.ov, &state.sx, &state.sy, &state.sz})
     f(*a);
   f(wall_cand), f(x0_), f(y0_), f(z0_);
 }
@@ -269,12 +267,14 @@ void Scene::io(StateIO& a) {
   a("list.trow_start", list.trow_start);
   a("list.tpair", list.tpair);
   a("list.skin", list.skin);
+  // The torque factors (state.qx..ov) are not saved: every step overwrites them before the
+  // gather reads them (checkpoints before them hold the six torque arrays, ignored here).
   for (auto [name, arr] : {std::pair{"fx", &state.fx}, {"fy", &state.fy}, {"fz", &state.fz},
-                           {"fn", &state.fn}, {"tix", &state.tix}, {"tiy", &state.tiy},
-                           {"tiz", &state.tiz}, {"tjx", &state.tjx}, {"tjy", &state.tjy},
-                           {"tjz", &state.tjz}, {"sx", &state.sx}, {"sy", &state.sy},
+                           {"fn", &state.fn}, {"sx", &state.sx}, {"sy", &state.sy},
                            {"sz", &state.sz}})
     a(std::string("state.") + name, *arr);
+  if (!a.saving())
+    for (auto* q : {&state.qx, &state.qy, &state.qz, &state.ov}) q->assign(state.sx.size(), 0.0);
   a("wall_cand", wall_cand);
   a("wall_fn", wall_fn);
   a("wall_gap", wall_gap);
