@@ -94,6 +94,9 @@ if(TAMP_MPI)
 endif()
 
 add_executable(tamp apps/tamp.cpp)
+if(TAMP_SANITIZE)
+  target_sources(tamp PRIVATE apps/sanitizer_defaults.cpp)
+endif()
 target_link_libraries(tamp PRIVATE tamp_runtime CLI11::CLI11)
 
 if(TAMP_TESTS)
@@ -101,6 +104,9 @@ if(TAMP_TESTS)
   find_package(GTest REQUIRED)
   file(GLOB TAMP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*.cpp)
   add_executable(tamp_tests ${TAMP_TEST_SOURCES})
+  if(TAMP_SANITIZE)
+    target_sources(tamp_tests PRIVATE apps/sanitizer_defaults.cpp)
+  endif()
   target_link_libraries(tamp_tests PRIVATE tamp_runtime GTest::gtest GTest::gtest_main)
   target_compile_definitions(tamp_tests PRIVATE TAMP_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                              TAMP_BINARY="$<TARGET_FILE:tamp>")
@@ -118,19 +124,11 @@ if(TAMP_TESTS)
              COMMAND bash ${CMAKE_SOURCE_DIR}/tools/check_isa_symbols.sh $<TARGET_OBJECTS:tamp_kernels>)
   endif()
   include(GoogleTest)
-  # Tests run side by side under ctest -j: one OpenMP thread each unless a test asks for more,
-  # and passive waiting so oversubscribed threads do not spin.
-  set(TAMP_TEST_ENVIRONMENT "OMP_NUM_THREADS=1;OMP_WAIT_POLICY=PASSIVE")
-  if(TAMP_SANITIZE)
-    # libhdf5 mallocs absurd sizes read from damaged files and copes with NULL: NULL above 2 GB,
-    # as under ulimit -v (tools/fuzz.sh says why); its own leaks on damaged files are
-    # suppressed (tools/lsan.supp).
-    list(APPEND TAMP_TEST_ENVIRONMENT "ASAN_OPTIONS=allocator_may_return_null=1:max_allocation_size_mb=2048"
-         "LSAN_OPTIONS=suppressions=${CMAKE_SOURCE_DIR}/tools/lsan.supp:print_suppressions=0"
-         "UBSAN_OPTIONS=print_stacktrace=1")
-  endif()
+  # Tests run side by side under ctest -j: one OpenMP thread each unless a test asks for more.
+  # (One variable only: gtest_discover_tests passes a list's further items on as property
+  # names, so the sanitizer options are compiled in instead, apps/sanitizer_defaults.cpp.)
   gtest_discover_tests(tamp_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600
-                       ENVIRONMENT "${TAMP_TEST_ENVIRONMENT}")
+                       ENVIRONMENT "OMP_NUM_THREADS=1")
 endif()
 
 if(TAMP_FUZZ)

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <numeric>
 #include <optional>
 #include <set>
@@ -485,6 +486,17 @@ std::vector<T> read_dataset(hid_t file, const std::string& name, hsize_t cols = 
   Handle type(H5Dget_type(dataset.get()), H5Tclose);
   const H5T_class_t type_class = H5Tget_class(type.get());
   if (type_class != H5T_FLOAT && type_class != H5T_INTEGER) fail(name + " is not numeric");
+  // The shape comes from the (damageable) header: a dataset may not claim more values than the
+  // file stores (deflate, HDF5's only built-in compressor, shrinks at most 1032:1), or a damaged
+  // extent would allocate terabytes here before HDF5 noticed anything (a fuzz finding).
+  const double claimed = static_cast<double>(dims[0]) * static_cast<double>(cols) *
+                         static_cast<double>(H5Tget_size(type.get()));
+  Handle dcpl(H5Dget_create_plist(dataset.get()), H5Pclose);
+  const double stored = static_cast<double>(H5Dget_storage_size(dataset.get()));
+  const bool filtered = dcpl.ok() && H5Pget_nfilters(dcpl.get()) > 0;
+  if (claimed > (filtered ? 1032.0 : 1.0) * stored)
+    fail(kCorrupt + " (" + name + " claims " + std::to_string(dims[0]) + " rows, more than the " +
+         std::to_string(static_cast<long long>(stored)) + " bytes it stores)");
   std::vector<T> values(dims[0] * cols);
   if (!values.empty() &&
       H5Dread(dataset.get(), memory_type<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()) < 0)
@@ -501,6 +513,107 @@ std::vector<std::pair<std::string, std::vector<double>>> read_columns(hid_t file
   return columns;
 }
 
+// Global heap collections by file offset: object index -> object length.
+using GlobalHeaps = std::map<std::uint64_t, std::map<std::uint64_t, std::uint64_t>>;
+
+// Earliest-format files (superblock version 0 or 1: h5py's default, never tamp's own, which are
+// v1.8 files with checksummed object headers) carry no checksum on the root group's object
+// header, and libhdf5 1.10.8 decodes a damaged attribute message there past its end (H5Aexists
+// read freed heap memory: a fuzz finding, tests/data/fuzz/result/root_attribute_overread-*). So
+// the root header is walked first as HDF5 will: a version 1 header (messages from byte 16, each
+// type 2, size 2, flags 1, reserved 3, then `size` bytes), continuation messages (type 0x10:
+// offset, length) followed, and every attribute message (type 0x0C; version 1 pads its parts to
+// 8 bytes, 3 has an encoding byte) must hold its name (NUL at its stated size), datatype and
+// dataspace inside itself. Returns what is wrong, "" when nothing is (or for another format).
+std::string root_header_damage(std::string_view bytes, const GlobalHeaps& heaps) {
+  const std::size_t size = bytes.size();
+  const auto u = [&](std::uint64_t at, std::uint64_t n, std::uint64_t& v) {  // little-endian
+    if (n > 8 || at > size || n > size - at) return false;
+    v = 0;
+    for (std::uint64_t k = n; k-- > 0;) v = v << 8 | static_cast<unsigned char>(bytes[at + k]);
+    return true;
+  };
+  if (size < 16 || bytes.substr(0, 8) != std::string_view("\x89HDF\r\n\x1a\n", 8)) return "";
+  std::uint64_t version = 0, O = 0, L = 0;
+  u(8, 1, version), u(13, 1, O), u(14, 1, L);
+  if (version > 1 || (O != 4 && O != 8) || (L != 4 && L != 8)) return "";
+  const std::uint64_t entry = 24 + (version == 1 ? 4 : 0) + 4 * O;  // root symbol table entry
+  std::uint64_t base = 0, header = 0;
+  if (!u(24 + (version == 1 ? 4 : 0), O, base) || !u(entry + O, O, header))
+    return "truncated superblock";
+  if (base > size || header > size - base) return "root group header outside the file";
+  header += base;
+  std::uint64_t header_version = 0, messages = 0, length = 0;
+  if (!u(header, 1, header_version) || !u(header + 2, 2, messages) || !u(header + 8, 4, length))
+    return "truncated root group header";
+  if (header_version != 1) return "";  // "OHDR" (version 2) headers are checksummed
+  std::vector<std::pair<std::uint64_t, std::uint64_t>> chunks{{header + 16, length}};
+  std::uint64_t seen = 0;
+  for (std::size_t c = 0; c < chunks.size() && seen < messages; ++c) {
+    if (c >= 64) return "root group header: more than 64 continuation chunks";
+    const auto [start, len] = chunks[c];
+    if (start > size || len > size - start) return "root group header runs past the end of the file";
+    const std::uint64_t end = start + len;
+    for (std::uint64_t p = start; end - p >= 8 && seen < messages; ++seen) {
+      std::uint64_t type = 0, msize = 0;
+      u(p, 2, type), u(p + 2, 2, msize);
+      const std::uint64_t d = p + 8;
+      if (msize > end - d) return "root group header message runs past its chunk";
+      if (type == 0x10) {  // continuation
+        std::uint64_t at = 0, n = 0;
+        if (msize < O + L || !u(d, O, at) || !u(d + O, L, n)) return "damaged continuation message";
+        if (at > size || base > size - at) return "continuation chunk outside the file";
+        chunks.emplace_back(at + base, n);
+      } else if (type == 0x0C) {  // attribute
+        std::uint64_t av = 0, name = 0, dtype = 0, dspace = 0;
+        if (msize < 8) return "damaged root attribute message";
+        u(d, 1, av), u(d + 2, 2, name), u(d + 4, 2, dtype), u(d + 6, 2, dspace);
+        if (av < 1 || av > 3) return "root attribute message of unknown version";
+        const auto part = [&](std::uint64_t n) { return av == 1 ? (n + 7) / 8 * 8 : n; };
+        const std::uint64_t q = d + (av == 3 ? 9 : 8);
+        if (name == 0 || q - d + part(name) + part(dtype) + part(dspace) > msize)
+          return "root attribute message holds less than its name, type and shape";
+        if (bytes[q + name - 1] != '\0') return "root attribute name not terminated";
+        // A variable-length value (datatype class 9) is, per element, its length (4 bytes),
+        // the address of its global heap collection and its index there (4): each must name
+        // an object of a collection walked above, at least that long (libhdf5 1.10.8 reads
+        // whatever index it is given: a fuzz finding, SEGV in H5HG_read).
+        const std::uint64_t t = q + part(name), sp = t + part(dtype), data = sp + part(dspace);
+        std::uint64_t tclass = 0, sv = 0, rank = 0, elements = 1;
+        if (dtype >= 8 && u(t, 1, tclass) && (tclass & 0x0F) == 9 && dspace >= 2 &&
+            u(sp, 1, sv) && u(sp + 1, 1, rank)) {
+          const std::uint64_t dims = sp + (sv == 1 ? 8 : 4);
+          if (rank > 32 || dims - d + rank * L > msize) return "damaged root attribute shape";
+          for (std::uint64_t k = 0; k < rank; ++k) {
+            std::uint64_t n = 0;
+            u(dims + k * L, L, n);
+            if (n > msize) return "damaged root attribute shape";
+            elements *= n;
+            if (elements > msize) return "damaged root attribute shape";
+          }
+          const std::uint64_t element = 4 + O + 4;
+          if (data - d > msize || elements * element > msize - (data - d))
+            return "root attribute holds less than its variable-length values";
+          for (std::uint64_t k = 0; k < elements; ++k) {
+            std::uint64_t len = 0, at = 0, index = 0;
+            const std::uint64_t e = data + k * element;
+            u(e, 4, len), u(e + 4, O, at), u(e + 4 + O, 4, index);
+            if (len == 0) continue;  // an empty value reads nothing
+            bool found = false;
+            if (const auto c = heaps.find(at + base); c != heaps.end()) {
+              const auto obj = c->second.find(index);
+              found = obj != c->second.end() && obj->second >= len;
+            }
+            if (!found) return "root attribute refers to a missing global heap object";
+          }
+        }
+      }
+      p = d + msize;
+    }
+  }
+  return "";
+}
+
 // HDF5 1.10 loops forever loading a global heap collection (where variable-length strings live)
 // in which an object does not advance its cursor (a free-space entry of length 0). So before
 // HDF5 reads any, every collection in the file is walked as HDF5 will: "GCOL", version 1, 3
@@ -508,6 +621,7 @@ std::vector<std::pair<std::string, std::vector<double>>> read_columns(hid_t file
 // and their length rounded up to 8 bytes; index 0, the free space, spans its length as is.
 // Lengths are taken as 8 bytes, every writer's default. A "GCOL" with an impossible length is
 // no collection (raw data); other damage is for HDF5 to find.
+// Also walks the root group's header of earliest-format files (root_header_damage above).
 void check_global_heaps(const std::string& path) {
   const int fd = ::open(path.c_str(), O_RDONLY);
   if (fd < 0) fail("cannot open for reading");
@@ -523,14 +637,18 @@ void check_global_heaps(const std::string& path) {
     for (int k = n - 1; k >= 0; --k) v = v << 8 | static_cast<unsigned char>(bytes[at + k]);
     return v;
   };
-  // True when the collection at `at`, `length` bytes long, can be walked to its end.
+  // True when the collection at `at`, `length` bytes long, can be walked to its end; its
+  // objects (index -> length) go into heaps[at].
+  GlobalHeaps heaps;
   const auto walks = [&](std::size_t at, std::size_t length) {
     const std::size_t end = at + length;
+    auto& objects = heaps[at];
     for (std::size_t p = at + 16; p + 16 <= end;) {
       const std::uint64_t index = number(p, 2), object = number(p + 8, 8), room = end - p;
       if (object > room) return false;
       const std::uint64_t need = index > 0 ? 16 + (object + 7) / 8 * 8 : object;
       if (need == 0 || need > room) return false;
+      if (index > 0) objects[index] = object;
       p += need;
     }
     return true;
@@ -545,9 +663,11 @@ void check_global_heaps(const std::string& path) {
       break;
     }
   }
+  const std::string header = root_header_damage(bytes, heaps);
   ::munmap(map, size);
   if (damaged != std::string_view::npos)
     fail(kCorrupt + " (damaged global heap collection at byte " + std::to_string(damaged) + ")");
+  if (!header.empty()) fail(kCorrupt + " (" + header + ")");
 }
 
 ResultData read_hdf5(const std::string& path, bool with_arrays) {

@@ -1,0 +1,20 @@
+#!/bin/bash
+# Builds tamp and its tests with AddressSanitizer + UndefinedBehaviorSanitizer (gcc, -O1, the
+# xsimd kernels of every ISA included) in build-asan/ and runs the unit tests there; CI runs it
+# after the Release tests (.ci/run). Any ASan report, UBSan report (-fno-sanitize-recover) or
+# leak fails the test that caused it. The sanitizer options (NULL for allocations above 2 GB,
+# libhdf5's own leaks on damaged files suppressed) are compiled in: apps/sanitizer_defaults.cpp.
+#   tools/sanitize.sh [ctest options...]      BUILD: env TAMP_ASAN_BUILD (default build-asan)
+# Left out, as the Release run covers them and under ASan each takes minutes: the end-to-end
+# runs of the stored regression samples, the resume-in-every-stage and SIGKILL sweeps, whole
+# sweeps, the offload comparison (it needs the Release offload binary) and the two accuracy
+# checks of linear against dynamic G0 on mixtures (physics, not memory). Every other test,
+# the fuzz-found inputs and the hostile-file tests included, runs.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD=${TAMP_ASAN_BUILD:-build-asan}
+SKIP='CliRegression|ResumeInEachStage|CrashSafety.SigkillAtTwentyMoments|SweepRun\.|Offload\.|AgreesWithDynamicProbeOnMixtureAtStrain1e6'
+cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DTAMP_SANITIZE=ON -DTAMP_BENCH=OFF >/dev/null
+cmake --build "$BUILD" -j"$(nproc)" --target tamp tamp_tests
+ctest --test-dir "$BUILD" --output-on-failure -j"$(nproc)" -E "$SKIP" "$@"
