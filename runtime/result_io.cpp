@@ -517,15 +517,17 @@ std::vector<std::pair<std::string, std::vector<double>>> read_columns(hid_t file
 using GlobalHeaps = std::map<std::uint64_t, std::map<std::uint64_t, std::uint64_t>>;
 
 // Earliest-format files (superblock version 0 or 1: h5py's default, never tamp's own, which are
-// v1.8 files with checksummed object headers) carry no checksum on the root group's object
-// header, and libhdf5 1.10.8 decodes a damaged attribute message there past its end (H5Aexists
-// read freed heap memory: a fuzz finding, tests/data/fuzz/result/root_attribute_overread-*). So
-// the root header is walked first as HDF5 will: a version 1 header (messages from byte 16, each
-// type 2, size 2, flags 1, reserved 3, then `size` bytes), continuation messages (type 0x10:
-// offset, length) followed, and every attribute message (type 0x0C; version 1 pads its parts to
-// 8 bytes, 3 has an encoding byte) must hold its name (NUL at its stated size), datatype and
-// dataspace inside itself. Returns what is wrong, "" when nothing is (or for another format).
-std::string root_header_damage(std::string_view bytes, const GlobalHeaps& heaps) {
+// v1.8 files with checksummed object headers) carry no checksum on their object headers, and
+// libhdf5 1.10.8 decodes a damaged attribute message past its end (H5Aexists read freed heap
+// memory and overran a name: fuzz findings, tests/data/fuzz/result/*_overread-*). So every
+// object header such a file lists (the root group's, from the superblock, and each entry of
+// every symbol-table node, "SNOD") is walked first as HDF5 will: a version 1 header (messages
+// from byte 16, each type 2, size 2, flags 1, reserved 3, then `size` bytes), continuation
+// messages (type 0x10: offset, length) followed, and every attribute message (type 0x0C;
+// version 1 pads its parts to 8 bytes, 3 has an encoding byte) must hold its name (NUL at its
+// stated size), datatype and dataspace inside itself. Returns what is wrong, "" when nothing is
+// (or for another format).
+std::string object_header_damage(std::string_view bytes, const GlobalHeaps& heaps) {
   const std::size_t size = bytes.size();
   const auto u = [&](std::uint64_t at, std::uint64_t n, std::uint64_t& v) {  // little-endian
     if (n > 8 || at > size || n > size - at) return false;
@@ -534,81 +536,99 @@ std::string root_header_damage(std::string_view bytes, const GlobalHeaps& heaps)
     return true;
   };
   if (size < 16 || bytes.substr(0, 8) != std::string_view("\x89HDF\r\n\x1a\n", 8)) return "";
-  std::uint64_t version = 0, O = 0, L = 0;
-  u(8, 1, version), u(13, 1, O), u(14, 1, L);
+  std::uint64_t version = 0, O = 0, L = 0, leaf_k = 0;
+  u(8, 1, version), u(13, 1, O), u(14, 1, L), u(16, 2, leaf_k);
   if (version > 1 || (O != 4 && O != 8) || (L != 4 && L != 8)) return "";
   const std::uint64_t entry = 24 + (version == 1 ? 4 : 0) + 4 * O;  // root symbol table entry
-  std::uint64_t base = 0, header = 0;
-  if (!u(24 + (version == 1 ? 4 : 0), O, base) || !u(entry + O, O, header))
+  std::uint64_t base = 0, root = 0;
+  if (!u(24 + (version == 1 ? 4 : 0), O, base) || !u(entry + O, O, root))
     return "truncated superblock";
-  if (base > size || header > size - base) return "root group header outside the file";
-  header += base;
-  std::uint64_t header_version = 0, messages = 0, length = 0;
-  if (!u(header, 1, header_version) || !u(header + 2, 2, messages) || !u(header + 8, 4, length))
-    return "truncated root group header";
-  if (header_version != 1) return "";  // "OHDR" (version 2) headers are checksummed
-  std::vector<std::pair<std::uint64_t, std::uint64_t>> chunks{{header + 16, length}};
-  std::uint64_t seen = 0;
-  for (std::size_t c = 0; c < chunks.size() && seen < messages; ++c) {
-    if (c >= 64) return "root group header: more than 64 continuation chunks";
-    const auto [start, len] = chunks[c];
-    if (start > size || len > size - start) return "root group header runs past the end of the file";
-    const std::uint64_t end = start + len;
-    for (std::uint64_t p = start; end - p >= 8 && seen < messages; ++seen) {
-      std::uint64_t type = 0, msize = 0;
-      u(p, 2, type), u(p + 2, 2, msize);
-      const std::uint64_t d = p + 8;
-      if (msize > end - d) return "root group header message runs past its chunk";
-      if (type == 0x10) {  // continuation
-        std::uint64_t at = 0, n = 0;
-        if (msize < O + L || !u(d, O, at) || !u(d + O, L, n)) return "damaged continuation message";
-        if (at > size || base > size - at) return "continuation chunk outside the file";
-        chunks.emplace_back(at + base, n);
-      } else if (type == 0x0C) {  // attribute
-        std::uint64_t av = 0, name = 0, dtype = 0, dspace = 0;
-        if (msize < 8) return "damaged root attribute message";
-        u(d, 1, av), u(d + 2, 2, name), u(d + 4, 2, dtype), u(d + 6, 2, dspace);
-        if (av < 1 || av > 3) return "root attribute message of unknown version";
-        const auto part = [&](std::uint64_t n) { return av == 1 ? (n + 7) / 8 * 8 : n; };
-        const std::uint64_t q = d + (av == 3 ? 9 : 8);
-        if (name == 0 || q - d + part(name) + part(dtype) + part(dspace) > msize)
-          return "root attribute message holds less than its name, type and shape";
-        if (bytes[q + name - 1] != '\0') return "root attribute name not terminated";
-        // A variable-length value (datatype class 9) is, per element, its length (4 bytes),
-        // the address of its global heap collection and its index there (4): each must name
-        // an object of a collection walked above, at least that long (libhdf5 1.10.8 reads
-        // whatever index it is given: a fuzz finding, SEGV in H5HG_read).
-        const std::uint64_t t = q + part(name), sp = t + part(dtype), data = sp + part(dspace);
-        std::uint64_t tclass = 0, sv = 0, rank = 0, elements = 1;
-        if (dtype >= 8 && u(t, 1, tclass) && (tclass & 0x0F) == 9 && dspace >= 2 &&
-            u(sp, 1, sv) && u(sp + 1, 1, rank)) {
-          const std::uint64_t dims = sp + (sv == 1 ? 8 : 4);
-          if (rank > 32 || dims - d + rank * L > msize) return "damaged root attribute shape";
-          for (std::uint64_t k = 0; k < rank; ++k) {
-            std::uint64_t n = 0;
-            u(dims + k * L, L, n);
-            if (n > msize) return "damaged root attribute shape";
-            elements *= n;
-            if (elements > msize) return "damaged root attribute shape";
-          }
-          const std::uint64_t element = 4 + O + 4;
-          if (data - d > msize || elements * element > msize - (data - d))
-            return "root attribute holds less than its variable-length values";
-          for (std::uint64_t k = 0; k < elements; ++k) {
-            std::uint64_t len = 0, at = 0, index = 0;
-            const std::uint64_t e = data + k * element;
-            u(e, 4, len), u(e + 4, O, at), u(e + 4 + O, 4, index);
-            if (len == 0) continue;  // an empty value reads nothing
-            bool found = false;
-            if (const auto c = heaps.find(at + base); c != heaps.end()) {
-              const auto obj = c->second.find(index);
-              found = obj != c->second.end() && obj->second >= len;
+  // One object header at file address `address` (relative to the base address).
+  const auto walk = [&](std::uint64_t address, const std::string& what) -> std::string {
+    if (base > size || address > size - base) return what + " outside the file";
+    const std::uint64_t header = address + base;
+    std::uint64_t header_version = 0, messages = 0, length = 0;
+    if (!u(header, 1, header_version) || !u(header + 2, 2, messages) || !u(header + 8, 4, length))
+      return what + ": truncated";
+    if (header_version != 1) return "";  // "OHDR" (version 2) headers are checksummed
+    std::vector<std::pair<std::uint64_t, std::uint64_t>> chunks{{header + 16, length}};
+    std::uint64_t seen = 0;
+    for (std::size_t c = 0; c < chunks.size() && seen < messages; ++c) {
+      if (c >= 64) return what + ": more than 64 continuation chunks";
+      const auto [start, len] = chunks[c];
+      if (start > size || len > size - start) return what + " runs past the end of the file";
+      const std::uint64_t end = start + len;
+      for (std::uint64_t p = start; end - p >= 8 && seen < messages; ++seen) {
+        std::uint64_t type = 0, msize = 0;
+        u(p, 2, type), u(p + 2, 2, msize);
+        const std::uint64_t d = p + 8;
+        if (msize > end - d) return what + ": a message runs past its chunk";
+        if (type == 0x10) {  // continuation
+          std::uint64_t at = 0, n = 0;
+          if (msize < O + L || !u(d, O, at) || !u(d + O, L, n))
+            return what + ": damaged continuation message";
+          if (at > size || base > size - at) return what + ": continuation chunk outside the file";
+          chunks.emplace_back(at + base, n);
+        } else if (type == 0x0C) {  // attribute
+          std::uint64_t av = 0, name = 0, dtype = 0, dspace = 0;
+          if (msize < 8) return what + ": damaged attribute message";
+          u(d, 1, av), u(d + 2, 2, name), u(d + 4, 2, dtype), u(d + 6, 2, dspace);
+          if (av < 1 || av > 3) return what + ": attribute message of unknown version";
+          const auto part = [&](std::uint64_t n) { return av == 1 ? (n + 7) / 8 * 8 : n; };
+          const std::uint64_t q = d + (av == 3 ? 9 : 8);
+          if (name == 0 || q - d + part(name) + part(dtype) + part(dspace) > msize)
+            return what + ": an attribute message holds less than its name, type and shape";
+          if (bytes[q + name - 1] != '\0') return what + ": attribute name not terminated";
+          // A variable-length value (datatype class 9) is, per element, its length (4 bytes),
+          // the address of its global heap collection and its index there (4): each must name
+          // an object of a collection walked above, at least that long (libhdf5 1.10.8 reads
+          // whatever index it is given: a fuzz finding, SEGV in H5HG_read).
+          const std::uint64_t t = q + part(name), sp = t + part(dtype), data = sp + part(dspace);
+          std::uint64_t tclass = 0, sv = 0, rank = 0, elements = 1;
+          if (dtype >= 8 && u(t, 1, tclass) && (tclass & 0x0F) == 9 && dspace >= 2 &&
+              u(sp, 1, sv) && u(sp + 1, 1, rank)) {
+            const std::uint64_t dims = sp + (sv == 1 ? 8 : 4);
+            if (rank > 32 || dims - d + rank * L > msize) return what + ": damaged attribute shape";
+            for (std::uint64_t k = 0; k < rank; ++k) {
+              std::uint64_t n = 0;
+              u(dims + k * L, L, n);
+              if (n > msize) return what + ": damaged attribute shape";
+              elements *= n;
+              if (elements > msize) return what + ": damaged attribute shape";
             }
-            if (!found) return "root attribute refers to a missing global heap object";
+            const std::uint64_t element = 4 + O + 4;
+            if (data - d > msize || elements * element > msize - (data - d))
+              return what + ": an attribute holds less than its variable-length values";
+            for (std::uint64_t k = 0; k < elements; ++k) {
+              std::uint64_t len = 0, at = 0, index = 0;
+              const std::uint64_t e = data + k * element;
+              u(e, 4, len), u(e + 4, O, at), u(e + 4 + O, 4, index);
+              if (len == 0) continue;  // an empty value reads nothing
+              bool found = false;
+              if (const auto c = heaps.find(at + base); c != heaps.end()) {
+                const auto obj = c->second.find(index);
+                found = obj != c->second.end() && obj->second >= len;
+              }
+              if (!found) return what + ": an attribute refers to a missing global heap object";
+            }
           }
         }
+        p = d + msize;
       }
-      p = d + msize;
+    }    return "";
+  };
+  if (std::string e = walk(root, "root group header"); !e.empty()) return e;
+  // Symbol-table nodes: "SNOD", version 1, reserved 0, symbol count (at most 2 K), entries of
+  // name offset (O), object header address (O), cache type (4), reserved (4), scratch (16).
+  for (auto at = bytes.find("SNOD\x01\x00"); at != std::string_view::npos;
+       at = bytes.find("SNOD\x01\x00", at + 1)) {
+    std::uint64_t count = 0;
+    if (!u(at + 6, 2, count) || count > 2 * std::max<std::uint64_t>(leaf_k, 4)) continue;
+    for (std::uint64_t k = 0; k < count; ++k) {
+      std::uint64_t object = 0;
+      if (!u(at + 8 + k * (2 * O + 24) + O, O, object)) return "truncated symbol-table node";
+      const std::string e = walk(object, "object header listed at byte " + std::to_string(at));
+      if (!e.empty()) return e;
     }
   }
   return "";
@@ -621,7 +641,7 @@ std::string root_header_damage(std::string_view bytes, const GlobalHeaps& heaps)
 // and their length rounded up to 8 bytes; index 0, the free space, spans its length as is.
 // Lengths are taken as 8 bytes, every writer's default. A "GCOL" with an impossible length is
 // no collection (raw data); other damage is for HDF5 to find.
-// Also walks the root group's header of earliest-format files (root_header_damage above).
+// Also walks the object headers of earliest-format files (object_header_damage above).
 void check_global_heaps(const std::string& path) {
   const int fd = ::open(path.c_str(), O_RDONLY);
   if (fd < 0) fail("cannot open for reading");
@@ -663,7 +683,7 @@ void check_global_heaps(const std::string& path) {
       break;
     }
   }
-  const std::string header = root_header_damage(bytes, heaps);
+  const std::string header = object_header_damage(bytes, heaps);
   ::munmap(map, size);
   if (damaged != std::string_view::npos)
     fail(kCorrupt + " (damaged global heap collection at byte " + std::to_string(damaged) + ")");
