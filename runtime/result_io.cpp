@@ -579,26 +579,33 @@ std::string object_header_damage(std::string_view bytes, const GlobalHeaps& heap
           if (name == 0 || q - d + part(name) + part(dtype) + part(dspace) > msize)
             return what + ": an attribute message holds less than its name, type and shape";
           if (bytes[q + name - 1] != '\0') return what + ": attribute name not terminated";
-          // A variable-length value (datatype class 9) is, per element, its length (4 bytes),
-          // the address of its global heap collection and its index there (4): each must name
-          // an object of a collection walked above, at least that long (libhdf5 1.10.8 reads
-          // whatever index it is given: a fuzz finding, SEGV in H5HG_read).
+          // Its value: elements (the dataspace's dims multiplied; a scalar is one, a null space
+          // none) of the datatype's size (bytes 4-7 of the datatype message) must fit in the
+          // message too (libhdf5 copies that many bytes: a fuzz finding). A variable-length
+          // value (datatype class 9) is, per element, its length (4 bytes), the address of its
+          // global heap collection and its index there (4): each must name an object of a
+          // collection walked above, at least that long (libhdf5 1.10.8 reads whatever index
+          // it is given: a fuzz finding, SEGV in H5HG_read).
           const std::uint64_t t = q + part(name), sp = t + part(dtype), data = sp + part(dspace);
-          std::uint64_t tclass = 0, sv = 0, rank = 0, elements = 1;
-          if (dtype >= 8 && u(t, 1, tclass) && (tclass & 0x0F) == 9 && dspace >= 2 &&
-              u(sp, 1, sv) && u(sp + 1, 1, rank)) {
-            const std::uint64_t dims = sp + (sv == 1 ? 8 : 4);
-            if (rank > 32 || dims - d + rank * L > msize) return what + ": damaged attribute shape";
-            for (std::uint64_t k = 0; k < rank; ++k) {
-              std::uint64_t n = 0;
-              u(dims + k * L, L, n);
-              if (n > msize) return what + ": damaged attribute shape";
-              elements *= n;
-              if (elements > msize) return what + ": damaged attribute shape";
-            }
+          std::uint64_t tclass = 0, tsize = 0, sv = 0, rank = 0, stype = 1, elements = 1;
+          if (dtype < 8 || dspace < 2 || !u(t, 1, tclass) || !u(t + 4, 4, tsize) ||
+              !u(sp, 1, sv) || !u(sp + 1, 1, rank) || (sv >= 2 && !u(sp + 3, 1, stype)))
+            return what + ": damaged attribute type or shape";
+          const std::uint64_t dims = sp + (sv == 1 ? 8 : 4);
+          if (rank > 32 || dims - d + rank * L > msize) return what + ": damaged attribute shape";
+          for (std::uint64_t k = 0; k < rank; ++k) {
+            std::uint64_t n = 0;
+            u(dims + k * L, L, n);
+            if (n > msize) return what + ": damaged attribute shape";
+            elements *= n;
+            if (elements > msize) return what + ": damaged attribute shape";
+          }
+          if (sv >= 2 && stype == 2) elements = 0;  // null dataspace
+          if (data - d > msize || (tsize > 0 && elements > (msize - (data - d)) / tsize))
+            return what + ": an attribute holds less than its value";
+          if ((tclass & 0x0F) == 9) {
             const std::uint64_t element = 4 + O + 4;
-            if (data - d > msize || elements * element > msize - (data - d))
-              return what + ": an attribute holds less than its variable-length values";
+            if (tsize != element) return what + ": damaged variable-length attribute type";
             for (std::uint64_t k = 0; k < elements; ++k) {
               std::uint64_t len = 0, at = 0, index = 0;
               const std::uint64_t e = data + k * element;
@@ -615,7 +622,8 @@ std::string object_header_damage(std::string_view bytes, const GlobalHeaps& heap
         }
         p = d + msize;
       }
-    }    return "";
+    }
+    return "";
   };
   if (std::string e = walk(root, "root group header"); !e.empty()) return e;
   // Symbol-table nodes: "SNOD", version 1, reserved 0, symbol count (at most 2 K), entries of
