@@ -121,9 +121,7 @@ CellResponse cell_response(const Scene& s) {
     Sum6 r;
     if (st.fn[p] <= 0.0) return r;
     const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
-    const double l[3] = {min_image(ps.x[j] - ps.x[i], box.lx, box.px),
-                         min_image(ps.y[j] - ps.y[i], box.ly, box.py),
-                         min_image(ps.z[j] - ps.z[i], box.lz, box.pz)};
+    const std::array<double, 3> l = pair_branch(s, box, p);
     const double f[3] = {-st.fx[p], -st.fy[p], -st.fz[p]};  // force on j
     const double d = std::sqrt(l[0] * l[0] + l[1] * l[1] + l[2] * l[2]);
     const double ov = ps.radius[i] + ps.radius[j] - d;
@@ -546,9 +544,7 @@ void ProbeStage::begin(Scene& s) {
     for (std::int64_t q = 0; q < s.list.size(); ++q) {
       if (s.state.fn[q] <= 0.0) continue;
       const std::int32_t i = s.list.pair_i[q], j = s.list.pair_j[q];
-      const double dx = min_image(s.ps.x[j] - s.ps.x[i], box.lx, box.px),
-                   dy = min_image(s.ps.y[j] - s.ps.y[i], box.ly, box.py),
-                   dz = min_image(s.ps.z[j] - s.ps.z[i], box.lz, box.pz);
+      const auto [dx, dy, dz] = pair_branch(s, box, q);
       const double d = std::sqrt(dx * dx + dy * dy + dz * dz);
       const double ov = s.ps.radius[i] + s.ps.radius[j] - d;
       sum += hertz_normal_stiffness(s.material, effective_radius(s.ps.radius[i], s.ps.radius[j]), ov) * d * d;

@@ -386,9 +386,7 @@ double elastic_energy(const Scene& s) {
   const HertzMaterial& m = s.material;
   double e = block_sum<double>(s.list.size(), [&](std::int64_t p) {
     const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
-    const double dx = min_image(ps.x[j] - ps.x[i], box.lx, box.px);
-    const double dy = min_image(ps.y[j] - ps.y[i], box.ly, box.py);
-    const double dz = min_image(ps.z[j] - ps.z[i], box.lz, box.pz);
+    const auto [dx, dy, dz] = pair_branch(s, box, p);
     const double ov = ps.radius[i] + ps.radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz);
     if (ov <= 0.0) return 0.0;
     const double reff = effective_radius(ps.radius[i], ps.radius[j]);
@@ -439,16 +437,12 @@ double unbalanced_ratio(const Scene& s) {
 }
 
 Mat3 love_weber_stress(const Scene& s, bool include_walls) {
-  const ParticleStore& ps = s.ps;
   const PairState& st = s.state;
   const MinImage box(s.domain);
   Sum9 t = block_sum<Sum9>(s.list.size(), [&](std::int64_t p) {
     Sum9 r;
     if (st.fn[p] <= 0.0) return r;
-    const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
-    const double l[3] = {min_image(ps.x[j] - ps.x[i], box.lx, box.px),
-                         min_image(ps.y[j] - ps.y[i], box.ly, box.py),
-                         min_image(ps.z[j] - ps.z[i], box.lz, box.pz)};
+    const std::array<double, 3> l = pair_branch(s, box, p);
     const double f[3] = {-st.fx[p], -st.fy[p], -st.fz[p]};  // force on j
     for (int a = 0; a < 3; ++a)
       for (int b = 0; b < 3; ++b) r.m[3 * a + b] = f[a] * l[b];
@@ -498,9 +492,7 @@ double critical_time_step(const Scene& s) {
       kr(static_cast<std::size_t>(n), 0.0);
   for (std::int64_t p = 0; p < s.list.size(); ++p) {
     const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
-    const double dx = min_image(ps.x[j] - ps.x[i], box.lx, box.px);
-    const double dy = min_image(ps.y[j] - ps.y[i], box.ly, box.py);
-    const double dz = min_image(ps.z[j] - ps.z[i], box.lz, box.pz);
+    const auto [dx, dy, dz] = pair_branch(s, box, p);
     const double ov = ps.radius[i] + ps.radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz);
     if (ov <= 0.0) continue;
     const double reff = effective_radius(ps.radius[i], ps.radius[j]);

@@ -106,6 +106,15 @@ struct Scene {
   void for_each_device_array(F&& f);
 };
 
+// Branch vector of list pair p, from its first member to its second (minimum image in a
+// periodic cell), m.
+inline std::array<double, 3> pair_branch(const Scene& s, const MinImage& box, std::int64_t p) {
+  const ParticleStore& ps = s.ps;
+  const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
+  return {min_image(ps.x[j] - ps.x[i], box.lx, box.px), min_image(ps.y[j] - ps.y[i], box.ly, box.py),
+          min_image(ps.z[j] - ps.z[i], box.lz, box.pz)};
+}
+
 // ---- Reductions (deterministic for any thread count) ----
 std::int64_t count_contacts(const Scene& s);  // particle-particle pairs with overlap > 0
 double kinetic_energy(const Scene& s);        // J, translational + rotational

@@ -50,12 +50,7 @@ void expect_stopped(const test::CliResult& r, const fs::path& out,
 // configs/ci/tiny.toml's sample (400 spheres, PSR 2, FC 30 %, seed 3) prepared as `tamp run`
 // prepares it: 1000 relaxation steps, then FIRE to an unbalanced ratio of 1e-4.
 Scene prepared_tiny() {
-  MixtureSpec m;
-  m.psr = 2.0;
-  m.fines_content = 0.30;
-  m.particles = 400;
-  m.seed = 3;
-  Scene s = test::walled_mixture(m);
+  Scene s = test::walled_mixture(test::tiny_mixture());
   History h;
   Progress pr(false);
   PrepareSettings p;
@@ -148,11 +143,7 @@ TEST(FailureModes, ServoGainTooHighIsDetected) {
 // one above the critical step: its step is capped before the first move and only grows up to
 // the cap, and it still reaches both equilibrium criteria.
 TEST(FailureModes, FireTooLargeStepIsCappedAtTheCriticalStep) {
-  MixtureSpec m;
-  m.psr = 2.0;
-  m.particles = 400;
-  m.seed = 3;
-  Scene s = test::walled_mixture(m);
+  Scene s = test::walled_mixture(test::tiny_mixture());
   History h;
   Progress pr(false);
   PrepareSettings p;

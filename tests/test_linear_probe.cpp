@@ -136,12 +136,7 @@ TEST(LinearProbe, SimpleCubicMatchesClosedFormWithEverySolver) {
 // prepared with the default criteria (configs/ci/tiny.toml's sample: 400 spheres, PSR 2,
 // FC 30 %, FIRE). docs/methods.md has the measured deviations (amplitude study).
 TEST(LinearProbe, AgreesWithDynamicProbeOnMixtureAtStrain1e6) {
-  MixtureSpec spec;
-  spec.particles = 400;
-  spec.psr = 2.0;
-  spec.fines_content = 0.3;
-  spec.seed = 3;
-  Scene s = test::walled_mixture(spec);
+  Scene s = test::walled_mixture(test::tiny_mixture());
   History h;
   Progress pr(false);
   PrepareSettings p;

@@ -138,13 +138,7 @@ TEST_P(PeriodicServo, ReachesTargetStressOnLattice) {
 // takes about 140 000 steps) with the default criteria: the cell's stress within the
 // tolerance on every axis, the cell smaller, and no wall contact.
 TEST_P(PeriodicServo, ReachesTargetStressOnMixture) {
-  MixtureSpec spec;
-  spec.particles = 100;
-  spec.psr = 2.0;
-  spec.fines_content = 0.3;
-  spec.seed = 3;
-  spec.initial_solid_fraction = 0.55;
-  Scene s = test::periodic_mixture(spec);
+  Scene s = test::periodic_mixture(test::tiny_mixture(100, 0.55));
   History h;
   Progress pr(false);
   PrepareSettings p;
@@ -211,12 +205,7 @@ TEST(PeriodicCell, SimpleCubicG0MatchesClosedForm) {
 // a mixture prepared by FIRE with the default criteria (configs/ci/tiny.toml's sample in a
 // periodic cell: 400 spheres, PSR 2, FC 30 %).
 TEST(PeriodicCell, LinearAgreesWithDynamicProbeOnMixtureAtStrain1e6) {
-  MixtureSpec spec;
-  spec.particles = 400;
-  spec.psr = 2.0;
-  spec.fines_content = 0.3;
-  spec.seed = 3;
-  Scene s = test::periodic_mixture(spec);
+  Scene s = test::periodic_mixture(test::tiny_mixture());
   History h;
   Progress pr(false);
   PrepareSettings p;

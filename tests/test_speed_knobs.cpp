@@ -52,13 +52,7 @@ Config dense_config(const std::vector<std::string>& overrides) {
 
 // The 100-sphere dense cloud prepared by FIRE to loose criteria (as dense_config runs it).
 Scene prepared_dense() {
-  MixtureSpec m;
-  m.psr = 2.0;
-  m.fines_content = 0.30;
-  m.particles = 100;
-  m.seed = 3;
-  m.initial_solid_fraction = 0.55;
-  Scene s = test::walled_mixture(m);
+  Scene s = test::walled_mixture(test::tiny_mixture(100, 0.55));
   History h;
   Progress pr(false);
   PrepareSettings p;

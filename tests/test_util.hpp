@@ -65,6 +65,17 @@ inline Scene mixture_scene(const MixtureSpec& spec, bool periodic) {
   return s;
 }
 inline Scene walled_mixture(const MixtureSpec& spec) { return mixture_scene(spec, false); }
+// The tests' standard mixture: configs/ci/tiny.toml's PSR 2, FC 30 %, seed 3 (400 spheres;
+// the checkpoint tests' dense cloud is 100 at an initial solid fraction of 0.55).
+inline MixtureSpec tiny_mixture(long particles = 400, double initial_solid_fraction = 0.35) {
+  MixtureSpec m;
+  m.psr = 2.0;
+  m.fines_content = 0.30;
+  m.particles = particles;
+  m.seed = 3;
+  m.initial_solid_fraction = initial_solid_fraction;
+  return m;
+}
 inline Scene periodic_mixture(const MixtureSpec& spec) { return mixture_scene(spec, true); }
 
 }  // namespace tamp::test
