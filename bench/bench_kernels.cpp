@@ -137,7 +137,7 @@ void BM_WallForces(benchmark::State& st) {
   s.walls.position = {inset, L - inset, inset, L - inset, inset, L - inset};
   s.rebuild();
   for (auto _ : st) {
-    wall_forces<false>(s.wall_cand, s.walls, s.material, s.ps, s.wall_fn.data(),
+    wall_forces<false>(s.wall_cand, s.wall_mask, s.walls, s.material, s.ps, s.wall_fn.data(),
                        s.wall_gap.data());
     benchmark::ClobberMemory();
   }

@@ -92,6 +92,33 @@ inline double max_squared_displacement(const ParticleStore& ps, const double* x0
   return m;
 }
 
+// Both largest squared displacements, from (x0, y0, z0) and from (x1, y1, z1), in one pass:
+// the Verlet and the near list checks of every step.
+inline void max_squared_displacements(const ParticleStore& ps, const double* x0,
+                                      const double* y0, const double* z0, const double* x1,
+                                      const double* y1, const double* z1, double& m0,
+                                      double& m1) {
+  const std::int64_t n = ps.n;
+  const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
+  double a = 0.0, b = 0.0;
+#if defined(TAMP_OFFLOAD)
+  TAMP_PRAGMA(omp target teams distribute parallel for reduction(max : a, b)
+              map(to : x[0:n], y[0:n], z[0:n], x0[0:n], y0[0:n], z0[0:n], x1[0:n], y1[0:n],
+                  z1[0:n]))
+#elif defined(_OPENMP)
+  TAMP_PRAGMA(omp parallel for reduction(max : a, b))
+#endif
+  for (std::int64_t i = 0; i < n; ++i) {
+    const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
+    const double ex = x[i] - x1[i], ey = y[i] - y1[i], ez = z[i] - z1[i];
+    const double d2 = dx * dx + dy * dy + dz * dz, e2 = ex * ex + ey * ey + ez * ez;
+    a = d2 > a ? d2 : a;
+    b = e2 > b ? e2 : b;
+  }
+  m0 = a;
+  m1 = b;
+}
+
 // Largest squared displacement from the affine map x -> o[a] + s[a] (x0 - o0[a]) imposed since
 // the last rebuild (by the walls, or by a deforming periodic cell): what the rebuild test needs
 // when the whole packing is being squeezed (absolute displacements large, non-affine ones small).

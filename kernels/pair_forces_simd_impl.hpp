@@ -36,8 +36,7 @@ std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
   const B zero(0.0), one(1.0), half(0.5), dtb(dt);
   const B lx(box.lx), ly(box.ly), lz(box.lz);
 
-#pragma omp parallel for schedule(static)
-  for (std::int64_t b = 0; b < nb; ++b) {
+  parallel_for(nb, [&](std::int64_t b) {
     const std::int64_t p = b * W;
     const std::int32_t* I = pi + p;
     const std::int32_t* J = pj + p;
@@ -58,7 +57,7 @@ std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
       zero.store_aligned(fn_out + p);
       if constexpr (Model::tangential)
         for (double* a : {qxo, qyo, qzo, ovo, sx, sy, sz}) zero.store_aligned(a + p);
-      continue;
+      return;
     }
     // Lanes not touching compute garbage (sqrt of a negative overlap): masked at the stores.
     const B d = xsimd::sqrt(d2), inv_d = one / d;
@@ -134,7 +133,7 @@ std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
     xsimd::select(touching, Fy, zero).store_aligned(fy + p);
     xsimd::select(touching, Fz, zero).store_aligned(fz + p);
     xsimd::select(touching, fe, zero).store_aligned(fn_out + p);
-  }
+  });
   return nb * W;
 }
 

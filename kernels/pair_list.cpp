@@ -231,7 +231,12 @@ void build_pair_list(std::int64_t n, const double* x, const double* y, const dou
       out.row_start[p + 1] = end;
     }
   }
-  // Transposed index: pairs grouped by their second member, in pair order.
+  build_transpose(out);
+}
+
+void build_transpose(PairList& out) {
+  // Pairs grouped by their second member, in pair order.
+  const std::int64_t n = out.n_particles, npairs = out.size();
   out.trow_start.assign(static_cast<std::size_t>(n + 1), 0);
   for (std::int64_t k = 0; k < npairs; ++k) ++out.trow_start[out.pair_j[k] + 1];
   for (std::int64_t p = 0; p < n; ++p) out.trow_start[p + 1] += out.trow_start[p];
@@ -239,6 +244,46 @@ void build_pair_list(std::int64_t n, const double* x, const double* y, const dou
   std::vector<std::int64_t> fill(out.trow_start.begin(), out.trow_start.end() - 1);
   for (std::int64_t k = 0; k < npairs; ++k)
     out.tpair[fill[out.pair_j[k]]++] = static_cast<std::int32_t>(k);
+}
+
+void filter_pair_list(const PairList& in, const double* x, const double* y, const double* z,
+                      const double* r, const Domain& dom, double skin, PairList& out) {
+  const std::int64_t n = in.n_particles, np = in.size();
+  out.n_particles = n;
+  out.skin = skin;
+  out.row_start.assign(static_cast<std::size_t>(n + 1), 0);
+  std::vector<unsigned char> keep(static_cast<std::size_t>(np));
+  const double Lx = dom.length[0], Ly = dom.length[1], Lz = dom.length[2];
+  const bool px = dom.periodic[0], py = dom.periodic[1], pz = dom.periodic[2];
+  // Pass 1: which pairs stay, counted per row; pass 2 copies them. Same list for any thread
+  // count: rows keep their order and each row its pairs' order.
+  TAMP_HOST_PARALLEL_FOR
+  for (std::int64_t a = 0; a < n; ++a) {
+    std::int64_t c = 0;
+    for (std::int64_t p = in.row_start[a]; p < in.row_start[a + 1]; ++p) {
+      const std::int32_t j = in.pair_j[p];
+      const double dx = min_image(x[j] - x[a], Lx, px), dy = min_image(y[j] - y[a], Ly, py),
+                   dz = min_image(z[j] - z[a], Lz, pz);
+      const double cut = r[a] + r[j] + skin;
+      const bool k = dx * dx + dy * dy + dz * dz < cut * cut;
+      keep[static_cast<std::size_t>(p)] = k;
+      c += k;
+    }
+    out.row_start[a + 1] = c;
+  }
+  for (std::int64_t a = 0; a < n; ++a) out.row_start[a + 1] += out.row_start[a];
+  out.pair_i.resize(static_cast<std::size_t>(out.row_start[n]));
+  out.pair_j.resize(static_cast<std::size_t>(out.row_start[n]));
+  TAMP_HOST_PARALLEL_FOR
+  for (std::int64_t a = 0; a < n; ++a) {
+    std::int64_t o = out.row_start[a];
+    for (std::int64_t p = in.row_start[a]; p < in.row_start[a + 1]; ++p)
+      if (keep[static_cast<std::size_t>(p)]) {
+        out.pair_i[o] = static_cast<std::int32_t>(a);
+        out.pair_j[o++] = in.pair_j[p];
+      }
+  }
+  build_transpose(out);
 }
 
 std::vector<std::pair<std::int32_t, std::int32_t>> brute_force_pairs(

@@ -52,6 +52,15 @@ void build_pair_list(std::int64_t n, const double* x, const double* y, const dou
                      const double* r, const Domain& domain, double skin,
                      const GridOptions& options, PairList& out);
 
+// The pairs of `in` (a list for the same particles) within r_i + r_j + skin at the given
+// positions, in the same row and pair order: the near list of a two-level Verlet scheme, made
+// without a grid search.
+void filter_pair_list(const PairList& in, const double* x, const double* y, const double* z,
+                      const double* r, const Domain& domain, double skin, PairList& out);
+
+// Fills out.trow_start and out.tpair from its rows.
+void build_transpose(PairList& out);
+
 // Reference O(N^2) search with the same criterion, for tests.
 std::vector<std::pair<std::int32_t, std::int32_t>> brute_force_pairs(
     std::int64_t n, const double* x, const double* y, const double* z, const double* r,

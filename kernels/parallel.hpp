@@ -49,18 +49,32 @@ inline int max_threads() {
 #endif
 }
 
+// f(i) for i in [0, n) on the OpenMP threads (static schedule), or inline on one thread: an
+// OpenMP region costs a futex system call even with one thread (2-7 us on the 2-core VM, a few
+// per cent of a FIRE step at 8000 spheres).
+template <class F>
+void parallel_for(std::int64_t n, F&& f) {
+#if defined(_OPENMP)
+  if (n > 1 && omp_get_max_threads() > 1) {
+#pragma omp parallel for schedule(static)
+    for (std::int64_t i = 0; i < n; ++i) f(i);
+    return;
+  }
+#endif
+  for (std::int64_t i = 0; i < n; ++i) f(i);
+}
+
 // Deterministic sum of f(i) over [0, n) for a value type with += (double or small struct).
 template <class T, class F>
 T block_sum(std::int64_t n, F&& f) {
   const std::int64_t nb = (n + kReduceBlock - 1) / kReduceBlock;
   std::vector<T> partial(static_cast<std::size_t>(nb > 0 ? nb : 1), T{});
-  TAMP_HOST_PARALLEL_FOR
-  for (std::int64_t b = 0; b < nb; ++b) {
+  parallel_for(nb, [&](std::int64_t b) {
     T s{};
     const std::int64_t e = (b + 1) * kReduceBlock < n ? (b + 1) * kReduceBlock : n;
     for (std::int64_t i = b * kReduceBlock; i < e; ++i) s += f(i);
     partial[static_cast<std::size_t>(b)] = s;
-  }
+  });
   T total{};
   for (std::int64_t b = 0; b < nb; ++b) total += partial[static_cast<std::size_t>(b)];
   return total;
@@ -71,8 +85,7 @@ template <class F>
 double block_max(std::int64_t n, F&& f) {
   const std::int64_t nb = (n + kReduceBlock - 1) / kReduceBlock;
   std::vector<double> partial(static_cast<std::size_t>(nb > 0 ? nb : 1), 0.0);
-  TAMP_HOST_PARALLEL_FOR
-  for (std::int64_t b = 0; b < nb; ++b) {
+  parallel_for(nb, [&](std::int64_t b) {
     double s = 0.0;
     const std::int64_t e = (b + 1) * kReduceBlock < n ? (b + 1) * kReduceBlock : n;
     for (std::int64_t i = b * kReduceBlock; i < e; ++i) {
@@ -80,7 +93,7 @@ double block_max(std::int64_t n, F&& f) {
       s = v > s ? v : s;
     }
     partial[static_cast<std::size_t>(b)] = s;
-  }
+  });
   double m = 0.0;
   for (double v : partial) m = v > m ? v : m;
   return m;

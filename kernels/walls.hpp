@@ -25,28 +25,34 @@ struct WallSet {
   double volume() const { return length(0) * length(1) * length(2); }
 };
 
-// Particles close enough to a wall to touch it before the next pair-list rebuild.
+// Particles close enough to a wall to touch it before the next pair-list rebuild, and per
+// candidate a mask of those walls (bit k: wall k): the kernel skips the others.
 inline void wall_candidates(const ParticleStore& ps, const WallSet& w, double skin,
-                            AlignedVector<std::int32_t>& out) {
+                            AlignedVector<std::int32_t>& out, AlignedVector<std::int32_t>& mask) {
   out.clear();
+  mask.clear();
   const double* pos[3] = {ps.x.data(), ps.y.data(), ps.z.data()};
   for (std::int64_t i = 0; i < ps.n; ++i) {
-    bool near = false;
+    std::int32_t m = 0;
     for (int a = 0; a < 3; ++a) {
-      near |= pos[a][i] - w.position[2 * a] < ps.radius[i] + skin;
-      near |= w.position[2 * a + 1] - pos[a][i] < ps.radius[i] + skin;
+      m |= (pos[a][i] - w.position[2 * a] < ps.radius[i] + skin) << (2 * a);
+      m |= (w.position[2 * a + 1] - pos[a][i] < ps.radius[i] + skin) << (2 * a + 1);
     }
-    if (near) out.push_back(static_cast<std::int32_t>(i));
+    if (m) out.push_back(static_cast<std::int32_t>(i)), mask.push_back(m);
   }
 }
 
 // Adds wall forces to the particles (call after gather_forces) and stores, per candidate and
-// wall, the normal force magnitude and the centre-to-wall distance (for stresses).
+// wall, the normal force magnitude and the centre-to-wall distance (for stresses). Walls
+// outside a candidate's mask are skipped: their entries keep the rebuild's zero force and a
+// gap that stays above the radius until the next rebuild.
 template <bool Viscous = false>
-void wall_forces(const AlignedVector<std::int32_t>& cand, const WallSet& w,
-                 const HertzMaterial& mat, ParticleStore& ps, double* wall_fn, double* wall_gap) {
+void wall_forces(const AlignedVector<std::int32_t>& cand, const AlignedVector<std::int32_t>& mask,
+                 const WallSet& w, const HertzMaterial& mat, ParticleStore& ps, double* wall_fn,
+                 double* wall_gap) {
   const std::int64_t nc = static_cast<std::int64_t>(cand.size()), n = ps.n;
   const std::int32_t* c = cand.data();
+  const std::int32_t* cm = mask.data();
   const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
   const double *vx = ps.vx.data(), *vy = ps.vy.data(), *vz = ps.vz.data();
   double *fx = ps.fx.data(), *fy = ps.fy.data(), *fz = ps.fz.data();
@@ -57,7 +63,7 @@ void wall_forces(const AlignedVector<std::int32_t>& cand, const WallSet& w,
   [[maybe_unused]] const std::int64_t nv = Viscous ? n : 0;
   double wpos[6], wvel[6];  // plain copies: a target region maps them by value
   for (int k = 0; k < 6; ++k) wpos[k] = w.position[k], wvel[k] = w.velocity[k];
-  TAMP_TARGET_FOR(map(to : c[0:nc], x[0:n], y[0:n], z[0:n], r[0:n], vx[0:nv], vy[0:nv],
+  TAMP_TARGET_FOR(map(to : c[0:nc], cm[0:nc], x[0:n], y[0:n], z[0:n], r[0:n], vx[0:nv], vy[0:nv],
                       vz[0:nv], im[0:nv], wpos[0:6], wvel[0:6])
                   map(tofrom : fx[0:n], fy[0:n], fz[0:n], wall_fn[0:6 * nc],
                       wall_gap[0:6 * nc]))
@@ -66,6 +72,7 @@ void wall_forces(const AlignedVector<std::int32_t>& cand, const WallSet& w,
     const double pos[3] = {x[i], y[i], z[i]};
     double f[3] = {0.0, 0.0, 0.0};
     for (int wk = 0; wk < 6; ++wk) {
+      if (!(cm[k] >> wk & 1)) continue;
       const int a = wk / 2;
       const double sign = (wk % 2 == 0) ? 1.0 : -1.0;  // inward normal
       const double gap = sign * (pos[a] - wpos[wk]);

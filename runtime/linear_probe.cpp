@@ -531,7 +531,7 @@ LinearProbeResult linear_probe(Scene& s, const ProbeSettings& p, const LinearPro
   if (!cell && (!s.has_walls || any_periodic))
     throw std::runtime_error("linear probe: needs six walls or a periodic cell on every axis "
                              "(sample.boundary)");
-  if (s.rebuild_due()) s.rebuild();
+  s.update_lists();
   s.compute_forces();  // fresh overlaps and wall gaps at the prepared positions
   ProbeInput in{s, p, o, {}, {}, s.box_lengths()};
   // Sliding with zero friction is a frictionless probe; with mu > 0 no contact slides at first

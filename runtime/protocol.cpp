@@ -387,7 +387,7 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
   double& alpha = alpha_;
   double& dt = dt_;
   if (k > 0) {
-    if (s.rebuild_due()) s.rebuild();
+    s.update_lists();
     s.compute_forces();
   }
   if (k % p_.check_interval == 0) {
@@ -435,16 +435,14 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
     acc.v2 += wv[w] * wv[w];
     acc.a2 += gw[w] * gw[w] / (wall_mass * wall_mass);
   }
-  if (acc.p > 0.0) {
-    const double mix = acc.a2 > 0 ? alpha * std::sqrt(acc.v2 / acc.a2) : 0.0;
-    TAMP_HOST_PARALLEL_FOR
-    for (std::int64_t i = 0; i < n; ++i) {
-      const double im = q.inv_mass[i];
-      q.vx[i] = (1 - alpha) * q.vx[i] + mix * im * q.fx[i];
-      q.vy[i] = (1 - alpha) * q.vy[i] + mix * im * q.fy[i];
-      q.vz[i] = (1 - alpha) * q.vz[i] + mix * im * q.fz[i];
-    }
-    for (int w = 0; w < nb; ++w) wv[w] = (1 - alpha) * wv[w] + mix * gw[w] / wall_mass;
+  // The FIRE update and the semi-implicit Euler step, fused into one pass over the particles:
+  // power positive, mix the velocities towards the forces; negative, step back half a step and
+  // stop (FIRE 2.0). Either way the time step and mixing change before the integration.
+  const bool mixing = acc.p > 0.0;
+  const double keep = 1 - alpha;
+  const double mix = mixing && acc.a2 > 0 ? alpha * std::sqrt(acc.v2 / acc.a2) : 0.0;
+  if (mixing) {
+    for (int w = 0; w < nb; ++w) wv[w] = keep * wv[w] + mix * gw[w] / wall_mass;
     if (++n_pos_ > kFireNMin) {
       dt = std::min(dt * kFireInc, dt_max_);
       alpha *= kFireAlphaDec;
@@ -453,23 +451,27 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
     n_pos_ = 0;
     dt *= kFireDec;
     alpha = kFireAlpha0;
-    // FIRE 2.0: step back half a step, then stop.
-    TAMP_HOST_PARALLEL_FOR
-    for (std::int64_t i = 0; i < n; ++i) {
-      q.x[i] -= 0.5 * dt * q.vx[i], q.y[i] -= 0.5 * dt * q.vy[i], q.z[i] -= 0.5 * dt * q.vz[i];
-      q.vx[i] = q.vy[i] = q.vz[i] = 0.0;
-    }
     std::array<double, 6> back{};
     for (int w = 0; w < nb; ++w) back[w] = -0.5 * dt * wv[w], wv[w] = 0.0;
     move_boundary(back);
   }
-  // Semi-implicit Euler.
-  TAMP_HOST_PARALLEL_FOR
-  for (std::int64_t i = 0; i < n; ++i) {
-    const double a = q.inv_mass[i] * dt;
-    q.vx[i] += a * q.fx[i], q.vy[i] += a * q.fy[i], q.vz[i] += a * q.fz[i];
-    q.x[i] += dt * q.vx[i], q.y[i] += dt * q.vy[i], q.z[i] += dt * q.vz[i];
-  }
+  const double step_dt = dt;
+  parallel_for(n, [&](std::int64_t i) {
+    const double im = q.inv_mass[i];
+    double vx = q.vx[i], vy = q.vy[i], vz = q.vz[i];
+    if (mixing) {
+      vx = keep * vx + mix * im * q.fx[i];
+      vy = keep * vy + mix * im * q.fy[i];
+      vz = keep * vz + mix * im * q.fz[i];
+    } else {
+      q.x[i] -= 0.5 * step_dt * vx, q.y[i] -= 0.5 * step_dt * vy, q.z[i] -= 0.5 * step_dt * vz;
+      vx = vy = vz = 0.0;
+    }
+    const double a = im * step_dt;
+    vx += a * q.fx[i], vy += a * q.fy[i], vz += a * q.fz[i];
+    q.vx[i] = vx, q.vy[i] = vy, q.vz[i] = vz;
+    q.x[i] += step_dt * vx, q.y[i] += step_dt * vy, q.z[i] += step_dt * vz;
+  });
   std::array<double, 6> ahead{};
   for (int w = 0; w < nb; ++w) {
     wv[w] += dt * gw[w] / wall_mass;

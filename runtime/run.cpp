@@ -118,6 +118,10 @@ Built build_scene(const Config& cfg) {
   const double rmin = *std::min_element(r.begin(), r.end());
   s.skin = cfg.prepare.skin > 0 ? cfg.prepare.skin : 0.2 * rmin;
   if (cfg.prepare.skin <= 0) s.skin_min = 0.2 * rmin, s.skin_max = 1.6 * rmin;
+  // Near list: a quarter of the skin to start, adapting between 0.02 rmin (a quasi-static
+  // probe) and 0.8 rmin (FIRE's rattlers).
+  s.near_skin = 0.25 * s.skin;
+  if (cfg.prepare.skin <= 0) s.near_min = 0.02 * rmin, s.near_max = 0.8 * rmin;
   if (sc.boundary == "periodic") {
     // The cell [0, box) replaces the walls; compression shrinks it, at most to the densest
     // sphere packing (0.74), and the pair list needs an edge of twice the cut-off.

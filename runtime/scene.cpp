@@ -33,6 +33,48 @@ std::uint64_t pair_key(std::int32_t a, std::int32_t b) {
   const auto hi = static_cast<std::uint64_t>(std::max(a, b));
   return lo << 32 | hi;
 }
+
+// Tangential history of the touching pairs, keyed by the user's particle ids so it survives
+// reordering and list changes, sorted by key.
+std::vector<History> collect_history(const Scene& s) {
+  std::vector<History> hist;
+  const ParticleStore& ps = s.ps;
+  for (std::int64_t p = 0; p < s.list.size(); ++p) {
+    if (s.state.fn[p] <= 0.0) continue;
+    const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
+    const double sign = ps.id[i] < ps.id[j] ? 1.0 : -1.0;
+    hist.push_back({pair_key(ps.id[i], ps.id[j]),
+                    {sign * s.state.sx[p], sign * s.state.sy[p], sign * s.state.sz[p]}});
+  }
+  std::sort(hist.begin(), hist.end(),
+            [](const History& a, const History& b) { return a.key < b.key; });
+  return hist;
+}
+
+// Puts collected history back on the pairs of the (new) list; the others start at zero.
+void restore_history(const std::vector<History>& hist, Scene& s) {
+  const ParticleStore& ps = s.ps;
+  for (std::int64_t p = 0; p < s.list.size() && !hist.empty(); ++p) {
+    const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
+    const std::uint64_t k = pair_key(ps.id[i], ps.id[j]);
+    auto it = std::lower_bound(hist.begin(), hist.end(), k,
+                               [](const History& h, std::uint64_t v) { return h.key < v; });
+    if (it == hist.end() || it->key != k) continue;
+    const double sign = ps.id[i] < ps.id[j] ? 1.0 : -1.0;
+    s.state.sx[p] = sign * it->s[0];
+    s.state.sy[p] = sign * it->s[1];
+    s.state.sz[p] = sign * it->s[2];
+    s.state.fn[p] = 1.0;  // marks "was touching"; recomputed by the next force pass
+  }
+}
+
+// One step of the adaptive rule shared by the skin and the near skin.
+double adapt(double v, std::int64_t lasted, std::int64_t short_steps, std::int64_t long_steps,
+             double lo, double hi) {
+  if (lasted < short_steps) return std::min(v * 1.25, hi);
+  if (lasted > long_steps) return std::max(v / 1.25, lo);
+  return v;
+}
 }  // namespace
 
 double Scene::volume() const {
@@ -73,11 +115,8 @@ void Scene::set_model(ContactModel m) {
 }
 
 void Scene::rebuild() {
-  if (built_ && skin_max > skin_min && skin_min > 0.0) {
-    const std::int64_t lasted = step_count - last_rebuild_step_;
-    if (lasted < 100) skin = std::min(skin * 1.25, skin_max);
-    else if (lasted > 1000) skin = std::max(skin / 1.25, skin_min);
-  }
+  if (built_ && skin_max > skin_min && skin_min > 0.0)
+    skin = adapt(skin, step_count - last_rebuild_step_, 100, 1000, skin_min, skin_max);
   // A periodic cell bounds the skin: the pair list needs edges of 2 (2 r_max + skin), and a
   // stress-controlled cell shrinks (a smaller skin costs rebuilds, never contacts).
   if (domain.periodic[0] || domain.periodic[1] || domain.periodic[2]) {
@@ -88,19 +127,9 @@ void Scene::rebuild() {
     skin = std::max(skin, 0.0);
   }
   last_rebuild_step_ = step_count;
-  // 1. Tangential history, keyed by the user's particle ids so it survives reordering.
+  // 1. Tangential history.
   std::vector<History> hist;
-  if (built_ && state_tangential_) {
-    for (std::int64_t p = 0; p < list.size(); ++p) {
-      if (state.fn[p] <= 0.0) continue;
-      const std::int32_t i = list.pair_i[p], j = list.pair_j[p];
-      const double sign = ps.id[i] < ps.id[j] ? 1.0 : -1.0;
-      hist.push_back({pair_key(ps.id[i], ps.id[j]),
-                      {sign * state.sx[p], sign * state.sy[p], sign * state.sz[p]}});
-    }
-    std::sort(hist.begin(), hist.end(),
-              [](const History& a, const History& b) { return a.key < b.key; });
-  }
+  if (built_ && state_tangential_) hist = collect_history(*this);
   // 2. Wrap periodic coordinates into the primary cell.
   double* pos[3] = {ps.x.data(), ps.y.data(), ps.z.data()};
   for (int a = 0; a < 3; ++a) {
@@ -123,29 +152,37 @@ void Scene::rebuild() {
       if (!domain.periodic[a]) d.lo[a] = has_walls ? walls.position[2 * a] : 0.0;
     ps.permute(morton_order(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), d, 4.0 * rmean));
   }
-  // 4. Pair list and per-pair state.
-  build_pair_list(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain, skin,
-                  grid, list);
-  state.resize(list.size(), state_tangential_);
-  if (!hist.empty()) {
-    for (std::int64_t p = 0; p < list.size(); ++p) {
-      const std::int32_t i = list.pair_i[p], j = list.pair_j[p];
-      const std::uint64_t k = pair_key(ps.id[i], ps.id[j]);
-      auto it = std::lower_bound(hist.begin(), hist.end(), k,
-                                 [](const History& h, std::uint64_t v) { return h.key < v; });
-      if (it == hist.end() || it->key != k) continue;
-      const double sign = ps.id[i] < ps.id[j] ? 1.0 : -1.0;
-      state.sx[p] = sign * it->s[0];
-      state.sy[p] = sign * it->s[1];
-      state.sz[p] = sign * it->s[2];
-      state.fn[p] = 1.0;  // marks "was touching"; recomputed by the next force pass
-    }
+  // 4. Pair lists and per-pair state.
+  near_on_ = near_skin > 0.0;
+  if (near_on_) {
+    build_pair_list(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain, skin,
+                    grid, outer_);
+    near_skin = std::min(near_skin, 0.5 * skin);
+    filter_pair_list(outer_, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain,
+                     near_skin, list);
+    xn_ = ps.x, yn_ = ps.y, zn_ = ps.z;
+    lengthn_ = domain.length;
+    last_near_step_ = step_count;
+  } else {
+    outer_ = PairList{};
+    build_pair_list(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain, skin,
+                    grid, list);
   }
+  state.resize(list.size(), state_tangential_);
+  restore_history(hist, *this);
   // 5. Wall candidates and the reference state for the displacement check.
-  if (has_walls) wall_candidates(ps, walls, skin, wall_cand);
-  else wall_cand.clear();
+  if (has_walls) wall_candidates(ps, walls, skin, wall_cand, wall_mask);
+  else wall_cand.clear(), wall_mask.clear();
   wall_fn.assign(6 * wall_cand.size(), 0.0);
   wall_gap.assign(6 * wall_cand.size(), 0.0);
+  // Gaps of the walls a candidate cannot reach (outside its mask): the kernel never writes
+  // them, and their value (> r + skin now, > r until the next rebuild) reads as no contact.
+  const double* at[3] = {ps.x.data(), ps.y.data(), ps.z.data()};  // after the reorder
+  for (std::size_t c = 0; c < wall_cand.size(); ++c)
+    for (int w = 0; w < 6; ++w) {
+      const double sign = w % 2 == 0 ? 1.0 : -1.0;
+      wall_gap[6 * c + w] = sign * (at[w / 2][wall_cand[c]] - walls.position[w]);
+    }
   x0_ = ps.x;
   y0_ = ps.y;
   z0_ = ps.z;
@@ -154,6 +191,46 @@ void Scene::rebuild() {
   rmax_ = -1.0;  // radii may have changed; recomputed when first needed
   built_ = true;
   ++rebuilds;
+}
+
+void Scene::refresh_near() {
+  if (near_max > near_min && near_min > 0.0)
+    near_skin = adapt(near_skin, step_count - last_near_step_, 25, 250, near_min, near_max);
+  near_skin = std::min(near_skin, 0.5 * skin);
+  last_near_step_ = step_count;
+  std::vector<History> hist;
+  if (state_tangential_) hist = collect_history(*this);
+  filter_pair_list(outer_, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain,
+                   near_skin, list);
+  state.resize(list.size(), state_tangential_);
+  restore_history(hist, *this);
+  xn_ = ps.x, yn_ = ps.y, zn_ = ps.z;
+  lengthn_ = domain.length;
+  ++near_refreshes;
+}
+
+int Scene::lists_due() const {
+  // The common case in one pass over the positions: a near list, walls or a fixed cell.
+  if (near_on_ && built_ && x0_.size() == ps.x.size() && xn_.size() == ps.x.size() &&
+      domain.length == length0_ && domain.length == lengthn_) {
+    double d0 = 0.0, d1 = 0.0;
+    max_squared_displacements(ps, x0_.data(), y0_.data(), z0_.data(), xn_.data(), yn_.data(),
+                              zn_.data(), d0, d1);
+    double wmax = 0.0;
+    if (has_walls)
+      for (int k = 0; k < 6; ++k)
+        wmax = std::max(wmax, std::fabs(walls.position[k] - walls0_.position[k]));
+    if (std::max(std::sqrt(d0), wmax) > 0.5 * skin) return 2;
+    return std::sqrt(d1) > 0.5 * near_skin ? 1 : 0;
+  }
+  if (rebuild_due()) return 2;
+  return near_due() ? 1 : 0;
+}
+
+void Scene::update_lists() {
+  const int due = lists_due();
+  if (due == 2) rebuild();
+  else if (due == 1) refresh_near();
 }
 
 bool Scene::needs_rebuild() const {
@@ -169,22 +246,37 @@ bool Scene::needs_rebuild() const {
 bool Scene::rebuild_due() const {
   if (!built_ || x0_.size() != ps.x.size() || domain.length == length0_) return needs_rebuild();
   if (has_walls && needs_rebuild()) return true;
-  // The cell deformed since the last rebuild: split each displacement into the cell's affine
-  // map x -> lo + s (x0 - lo), s = L / L0 per periodic axis, and the rest w. A pair outside
-  // the list was apart by |r0| >= ri + rj + skin in every image, and each image is now at
-  // s r0 + (w_j - w_i) (the map moves images with the cell), so no pair outside the list can
-  // touch while 2 max|w| + (1 - s_min) (2 rmax + skin) <= skin.
+  return moved_beyond(x0_, y0_, z0_, length0_, skin);
+}
+
+bool Scene::near_due() const {
+  if (!near_on_) return false;
+  if (xn_.size() != ps.x.size()) return true;
+  if (domain.length == lengthn_)
+    return std::sqrt(max_squared_displacement(ps, xn_.data(), yn_.data(), zn_.data())) >
+           0.5 * near_skin;
+  return moved_beyond(xn_, yn_, zn_, lengthn_, near_skin);
+}
+
+bool Scene::moved_beyond(const AlignedVector<double>& x0, const AlignedVector<double>& y0,
+                         const AlignedVector<double>& z0, const std::array<double, 3>& length0,
+                         double margin) const {
+  // The cell deformed since the reference: split each displacement into the cell's affine
+  // map x -> lo + s (x0 - lo), s = L / L0 per periodic axis, and the rest w. A pair apart by
+  // |r0| >= ri + rj + margin in every image is now at s r0 + (w_j - w_i) (the map moves
+  // images with the cell), so it cannot touch while 2 max|w| + (1 - s_min) (2 rmax + margin)
+  // <= margin.
   double o[3], sc[3], smin = 1.0;
   for (int a = 0; a < 3; ++a) {
     o[a] = domain.periodic[a] ? domain.lo[a] : 0.0;
-    sc[a] = domain.periodic[a] ? domain.length[a] / length0_[a] : 1.0;
+    sc[a] = domain.periodic[a] ? domain.length[a] / length0[a] : 1.0;
     smin = std::min(smin, sc[a]);
   }
   if (rmax_ < 0.0)
     rmax_ = ps.n > 0 ? *std::max_element(ps.radius.begin(), ps.radius.end()) : 0.0;
   const double w = std::sqrt(
-      max_squared_nonaffine_displacement(ps, x0_.data(), y0_.data(), z0_.data(), o, o, sc));
-  return 2.0 * w + (1.0 - smin) * (2.0 * rmax_ + skin) > skin;
+      max_squared_nonaffine_displacement(ps, x0.data(), y0.data(), z0.data(), o, o, sc));
+  return 2.0 * w + (1.0 - smin) * (2.0 * rmax_ + margin) > margin;
 }
 
 template <class F>
@@ -194,7 +286,7 @@ void Scene::for_each_device_array(F&& f) {
   for (auto* a : {&state.fx, &state.fy, &state.fz, &state.fn, &state.qx, &state.qy,
                   &state.qz, &state.ov, &state.sx, &state.sy, &state.sz})
     f(*a);
-  f(wall_cand), f(x0_), f(y0_), f(z0_);
+  f(wall_cand), f(wall_mask), f(x0_), f(y0_), f(z0_), f(xn_), f(yn_), f(zn_);
 }
 
 void Scene::device_attach() {
@@ -267,6 +359,26 @@ void Scene::io(StateIO& a) {
   a("list.trow_start", list.trow_start);
   a("list.tpair", list.tpair);
   a("list.skin", list.skin);
+  // Checkpoints written before the near list have none: `list` is their Verlet list.
+  if (a.saving() || a.has("near_on")) {
+    a("near_on", near_on_);
+    a("near_skin", near_skin);
+    a("near_min", near_min);
+    a("near_max", near_max);
+    a("near_refreshes", near_refreshes);
+    a("last_near_step", last_near_step_);
+    a("lengthn", lengthn_);
+    a("xn", xn_);
+    a("yn", yn_);
+    a("zn", zn_);
+    a("outer.n_particles", outer_.n_particles);
+    a("outer.row_start", outer_.row_start);
+    a("outer.pair_i", outer_.pair_i);
+    a("outer.pair_j", outer_.pair_j);
+    a("outer.skin", outer_.skin);  // its transposed index is not saved: nothing reads it
+  } else {
+    near_on_ = false;
+  }
   // The torque factors (state.qx..ov) are not saved: every step overwrites them before the
   // gather reads them (checkpoints before them hold the six torque arrays, ignored here).
   for (auto [name, arr] : {std::pair{"fx", &state.fx}, {"fy", &state.fy}, {"fz", &state.fz},
@@ -276,6 +388,9 @@ void Scene::io(StateIO& a) {
   if (!a.saving())
     for (auto* q : {&state.qx, &state.qy, &state.qz, &state.ov}) q->assign(state.sx.size(), 0.0);
   a("wall_cand", wall_cand);
+  // Checkpoints before the wall masks: every candidate checks all six walls.
+  if (a.saving() || a.has("wall_mask")) a("wall_mask", wall_mask);
+  else wall_mask.assign(wall_cand.size(), 63);
   a("wall_fn", wall_fn);
   a("wall_gap", wall_gap);
   a("step_count", step_count);
@@ -318,16 +433,19 @@ void Scene::compute_forces() {
   if (tangential()) gather_forces<true>(list, state, ps);
   else gather_forces<false>(list, state, ps);
   if (has_walls && !wall_cand.empty()) {
-    if (visc) wall_forces<true>(wall_cand, walls, material, ps, wall_fn.data(), wall_gap.data());
-    else wall_forces<false>(wall_cand, walls, material, ps, wall_fn.data(), wall_gap.data());
+    if (visc)
+      wall_forces<true>(wall_cand, wall_mask, walls, material, ps, wall_fn.data(), wall_gap.data());
+    else
+      wall_forces<false>(wall_cand, wall_mask, walls, material, ps, wall_fn.data(), wall_gap.data());
   }
 }
 
 void Scene::step() {
-  if (rebuild_due()) {
+  if (const int due = lists_due()) {
     const bool was_attached = attached_;
     device_detach();
-    rebuild();
+    if (due == 2) rebuild();
+    else refresh_near();
     if (was_attached) device_attach();
   }
   compute_forces();
@@ -468,9 +586,23 @@ Mat3 love_weber_stress(const Scene& s, bool include_walls) {
 std::array<double, 6> wall_forces_total(const Scene& s) {
   std::array<double, 6> out{};
   if (!s.has_walls) return out;
+  // One pass for all six walls (a parallel region costs microseconds at this size); each
+  // component is summed in the same blocks and order as a per-wall sum would.
+  struct Sum6 {
+    double w[6] = {0, 0, 0, 0, 0, 0};
+    Sum6& operator+=(const Sum6& o) {
+      for (int k = 0; k < 6; ++k) w[k] += o.w[k];
+      return *this;
+    }
+  };
   const std::int64_t nc = static_cast<std::int64_t>(s.wall_cand.size());
-  for (int w = 0; w < 6; ++w)
-    out[w] = block_sum<double>(nc, [&](std::int64_t k) { return s.wall_fn[6 * k + w]; });
+  const double* fn = s.wall_fn.data();
+  const Sum6 t = block_sum<Sum6>(nc, [&](std::int64_t k) {
+    Sum6 v;
+    for (int w = 0; w < 6; ++w) v.w[w] = fn[6 * k + w];
+    return v;
+  });
+  for (int w = 0; w < 6; ++w) out[w] = t.w[w];
   return out;
 }
 

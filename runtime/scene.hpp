@@ -49,9 +49,21 @@ struct Scene {
   std::string simd_isa;    // "sse2" | "avx2" | "avx512f"; empty: the best this CPU has
   int reorder_every = 10;   // reorder the store in Morton order every this many rebuilds (0: never)
 
+  // Two-level Verlet list (near_skin > 0): the kernels run over `list`, the pairs of the
+  // Verlet list (skin) within r_i + r_j + near_skin, refreshed from it without a grid search
+  // when a particle has moved near_skin / 2. A packing holds few contacts per listed pair
+  // (rattling fines, skin pairs), so the kernels skip most of the list. The near skin adapts
+  // like the skin (x 1.25 when a near list lasted under 25 steps, / 1.25 over 250) within
+  // [near_min, near_max] and at most skin / 2. 0: `list` is the Verlet list itself. Forces
+  // are bitwise the same either way: a dropped pair is one that exerts none.
+  double near_skin = 0.0;                 // m
+  double near_min = 0.0, near_max = 0.0;  // m
+  std::int64_t near_refreshes = 0;
+
   PairList list;
   PairState state;
   AlignedVector<std::int32_t> wall_cand;
+  AlignedVector<std::int32_t> wall_mask;  // per candidate: bit k set when wall k is in reach
   std::vector<double> wall_fn, wall_gap;  // per candidate x 6 walls
 
   std::int64_t step_count = 0;
@@ -66,6 +78,9 @@ struct Scene {
   void compute_forces();
   // One time step: rebuild if needed, forces, integration, wall and cell motion.
   void step();
+  // Rebuilds the Verlet list when due, else refreshes the near list when due: what a time
+  // loop calls before computing forces.
+  void update_lists();
   bool needs_rebuild() const;
   // needs_rebuild(), and for a periodic cell that changed since the last rebuild a test that
   // separates its affine map from the particles' own motion. Callers use this one.
@@ -95,6 +110,19 @@ struct Scene {
 
  private:
   AlignedVector<double> x0_, y0_, z0_;
+  PairList outer_;                    // the Verlet list when the near list is on
+  AlignedVector<double> xn_, yn_, zn_;  // positions at the last near refresh
+  std::array<double, 3> lengthn_{};
+  std::int64_t last_near_step_ = 0;
+  bool near_on_ = false;              // list is a near list of outer_
+  void refresh_near();
+  bool near_due() const;
+  int lists_due() const;  // 2: rebuild, 1: refresh the near list, 0: neither
+  // Whether a pair apart by more than r_i + r_j + margin at the reference state (positions,
+  // cell lengths) may touch now.
+  bool moved_beyond(const AlignedVector<double>& x0, const AlignedVector<double>& y0,
+                    const AlignedVector<double>& z0, const std::array<double, 3>& length0,
+                    double margin) const;
   WallSet walls0_;
   std::array<double, 3> length0_{};  // domain.length at the last rebuild
   std::int64_t last_rebuild_step_ = 0;

@@ -1,0 +1,147 @@
+// The two-level Verlet list (Scene::near_skin) and the per-candidate wall masks: both skip
+// work that cannot change a force, so a run must be bitwise the same with and without them.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "kernels/contact_law.hpp"
+#include "test_util.hpp"
+
+namespace tamp {
+namespace {
+
+std::vector<std::pair<std::int32_t, std::int32_t>> sorted_pairs(const PairList& l) {
+  std::vector<std::pair<std::int32_t, std::int32_t>> v;
+  for (std::int64_t p = 0; p < l.size(); ++p)
+    v.emplace_back(std::min(l.pair_i[p], l.pair_j[p]), std::max(l.pair_i[p], l.pair_j[p]));
+  std::sort(v.begin(), v.end());
+  return v;
+}
+
+double min_radius(const Scene& s) {
+  return *std::min_element(s.ps.radius.begin(), s.ps.radius.begin() + s.ps.n);
+}
+
+// A mixture with random velocities of up to 1 m/s: spheres fly, collide and rattle.
+Scene moving_mixture(bool periodic, ContactModel m) {
+  Scene s = test::mixture_scene(test::tiny_mixture(), periodic);
+  s.set_model(m);
+  const double rmin = min_radius(s);
+  s.dt = 0.2 * rayleigh_time(rmin, s.density, s.material.shear_modulus, s.material.poisson_ratio);
+  // The generated cloud overlaps: push the spheres apart first (damped, velocities reset).
+  s.skin = 0.4 * rmin;
+  s.local_damping = 0.9;
+  for (int k = 0; k < 3000; ++k) {
+    s.step();
+    if (k % 10 == 0) s.zero_velocities();
+  }
+  s.local_damping = 0.0;
+  s.step_count = 0;
+  std::mt19937_64 g(7);
+  auto u = [&] { return (g() >> 11) * (1.0 / 9007199254740992.0) - 0.5; };
+  for (std::int64_t i = 0; i < s.ps.n; ++i)
+    s.ps.vx[i] = 2 * u(), s.ps.vy[i] = 2 * u(), s.ps.vz[i] = 2 * u();
+  if (periodic) s.domain.rate = {-20.0, -20.0, -20.0};  // a shrinking cell: the affine test
+  return s;
+}
+
+TEST(NearList, FilterKeepsExactlyThePairsWithinTheNearSkin) {
+  for (bool periodic : {false, true}) {
+    Scene s = test::mixture_scene(test::tiny_mixture(400, 0.55), periodic);
+    s.skin = 0.8 * min_radius(s);
+    s.rebuild();
+    const double near = 0.1 * min_radius(s);
+    PairList l;
+    filter_pair_list(s.list, s.ps.x.data(), s.ps.y.data(), s.ps.z.data(), s.ps.radius.data(),
+                     s.domain, near, l);
+    const auto want = brute_force_pairs(s.ps.n, s.ps.x.data(), s.ps.y.data(), s.ps.z.data(),
+                                        s.ps.radius.data(), s.domain, near);
+    EXPECT_EQ(sorted_pairs(l), want) << (periodic ? "periodic" : "walls");
+    EXPECT_GT(want.size(), 50u);
+    EXPECT_LT(l.size(), s.list.size());
+    // Rows of owners in order, and the transposed index lists every pair once by its second.
+    for (std::int64_t a = 0; a < s.ps.n; ++a)
+      for (std::int64_t p = l.row_start[a]; p < l.row_start[a + 1]; ++p) ASSERT_EQ(l.pair_i[p], a);
+    std::vector<int> seen(static_cast<std::size_t>(l.size()), 0);
+    for (std::int64_t b = 0; b < s.ps.n; ++b)
+      for (std::int64_t k = l.trow_start[b]; k < l.trow_start[b + 1]; ++k) {
+        ASSERT_EQ(l.pair_j[l.tpair[k]], b);
+        ++seen[static_cast<std::size_t>(l.tpair[k])];
+      }
+    EXPECT_TRUE(std::all_of(seen.begin(), seen.end(), [](int c) { return c == 1; }));
+  }
+}
+
+class NearListRun : public ::testing::TestWithParam<std::tuple<bool, ContactModel>> {};
+
+TEST_P(NearListRun, BitwiseTheSameTrajectoryAsTheVerletList) {
+  const auto [periodic, model] = GetParam();
+  Scene a = moving_mixture(periodic, model), b = moving_mixture(periodic, model);
+  const double rmin = min_radius(a);
+  for (Scene* s : {&a, &b}) s->skin = 0.4 * rmin, s->skin_min = 0.2 * rmin, s->skin_max = rmin;
+  b.near_skin = 0.1 * rmin, b.near_min = 0.02 * rmin, b.near_max = 0.5 * rmin;
+  a.rebuild();
+  b.rebuild();
+  std::int64_t shorter = 0, contacts = 0;
+  for (int k = 0; k < 3000; ++k) {
+    a.step();
+    b.step();
+    shorter += b.list.size() < a.list.size();
+    if (k % 100 == 0) contacts += count_contacts(b);
+  }
+  ASSERT_EQ(a.ps.n, b.ps.n);
+  for (std::int64_t i = 0; i < a.ps.n; ++i) {
+    ASSERT_EQ(a.ps.x[i], b.ps.x[i]) << i;
+    ASSERT_EQ(a.ps.vz[i], b.ps.vz[i]) << i;
+    ASSERT_EQ(a.ps.fy[i], b.ps.fy[i]) << i;
+    ASSERT_EQ(a.ps.tx[i], b.ps.tx[i]) << i;
+    ASSERT_EQ(a.ps.wz[i], b.ps.wz[i]) << i;
+  }
+  EXPECT_EQ(a.rebuilds, b.rebuilds);
+  EXPECT_GT(b.near_refreshes, 10);  // the near list was refreshed, not only rebuilt
+  EXPECT_GT(shorter, 2900);         // and the kernels ran over fewer pairs
+  EXPECT_GT(contacts, 300);  // summed over 30 samples: the spheres collided throughout
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    BoundariesAndModels, NearListRun,
+    ::testing::Combine(::testing::Bool(), ::testing::Values(ContactModel::Frictionless,
+                                                            ContactModel::MindlinNoSlip)));
+
+TEST(WallMask, NoMaskedWallIsTouched) {
+  // Walls outside a candidate's mask are not evaluated; the rebuild test must keep them out of
+  // reach. Check every step, against every wall, while the walls squeeze the sample.
+  Scene s = moving_mixture(false, ContactModel::Frictionless);
+  s.skin = 0.3 * min_radius(s);
+  s.rebuild();
+  for (int w = 0; w < 6; ++w) s.walls.velocity[w] = (w % 2 == 0 ? 1.0 : -1.0) * 0.5;
+  std::int64_t checked = 0, touching = 0;
+  for (int k = 0; k < 3000; ++k) {
+    s.step();
+    s.update_lists();  // what the next step does before its forces: the state checked here
+    ASSERT_EQ(s.wall_mask.size(), s.wall_cand.size());
+    for (std::size_t c = 0; c < s.wall_cand.size(); ++c) {
+      const std::int32_t i = s.wall_cand[c];
+      const double pos[3] = {s.ps.x[i], s.ps.y[i], s.ps.z[i]};
+      for (int w = 0; w < 6; ++w) {
+        const double gap = (w % 2 == 0 ? 1.0 : -1.0) * (pos[w / 2] - s.walls.position[w]);
+        if (s.wall_mask[c] >> w & 1) {
+          touching += gap < s.ps.radius[i];
+          continue;
+        }
+        ++checked;
+        ASSERT_GT(gap, s.ps.radius[i]) << "step " << k << " candidate " << c << " wall " << w;
+        ASSERT_EQ(s.wall_fn[6 * c + w], 0.0);
+      }
+    }
+  }
+  EXPECT_GT(s.rebuilds, 5);
+  EXPECT_GT(checked, 1000);
+  EXPECT_GT(touching, 100);
+}
+
+}  // namespace
+}  // namespace tamp
