@@ -6,6 +6,9 @@
 #include <cstring>
 #include <filesystem>
 #include <iostream>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 #include <nlohmann/json.hpp>
 
 #include "runtime/bench_scene.hpp"
@@ -43,6 +46,8 @@ int bench_scene_main(const std::string& path, const tamp::BenchOptions& o, bool 
     j["steps"] = r.steps;
     j["dt"] = r.dt;
     j["rebuilds"] = r.rebuilds;
+    j["near_refreshes"] = r.near_refreshes;
+    j["near_pairs"] = r.near_pairs;
     j["wall_s"] = r.wall_s;
     j["mode"] = o.mode;
     j["threads"] = o.threads;
@@ -50,7 +55,8 @@ int bench_scene_main(const std::string& path, const tamp::BenchOptions& o, bool 
     std::cout << j.dump() << std::endl;
   } else {
     std::cout << "n=" << r.n << " steps=" << r.steps << " dt=" << r.dt << " contacts=" << r.contacts
-              << " rebuilds=" << r.rebuilds << " wall_s=" << r.wall_s << " kernel=" << r.kernel
+              << " rebuilds=" << r.rebuilds << " near_refreshes=" << r.near_refreshes
+              << " near_pairs=" << r.near_pairs << " wall_s=" << r.wall_s << " kernel=" << r.kernel
               << "\n";
     std::printf("particle_steps_per_s=%.6g\n", r.particle_steps_per_s);
   }
@@ -108,6 +114,13 @@ int fit_main(const std::vector<std::string>& inputs, std::string out, const tamp
 }  // namespace
 
 int main(int argc, char** argv) {
+#if defined(__GLIBC__)
+  // Arrays of 256 KiB and more come from mmap and go back to the system when freed. glibc's
+  // default raises this threshold after each large free, so that the pair lists and states
+  // of later rebuilds come from the heap, whose freed gaps stay resident: measured +10 MB
+  // (16 %) of peak memory at 100 000 spheres.
+  mallopt(M_MMAP_THRESHOLD, 256 * 1024);
+#endif
   CLI::App app{"tamp: DEM engine for the small-strain stiffness of granular mixtures"};
   app.require_subcommand(1);
 
@@ -121,6 +134,9 @@ int main(int argc, char** argv) {
   bench->add_option("--mode", bo.mode, "frictionless | mindlin")->capture_default_str();
   bench->add_option("--threads", bo.threads, "OpenMP threads")->capture_default_str();
   bench->add_option("--dt", bo.dt, "time step, s (default 0.2 x Rayleigh time of the smallest)");
+  bench->add_option("--near-factor", bo.near_factor,
+                    "near-list skin / Verlet skin, in [0, 1) (0: kernels run over the Verlet list)")
+      ->capture_default_str();
   bench->add_flag("--json", bench_json, "print one JSON object");
   bench->add_flag("--single-grid", single_grid, "one cell grid sized by the largest sphere");
   bench->add_option("--simd", bo.simd, "pair kernel: auto | off | sse2 | avx2 | avx512f")

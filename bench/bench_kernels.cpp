@@ -1,5 +1,5 @@
 // Google Benchmark suite for the kernels: pair-list build (multi-level vs single grid at
-// size ratio 9), pair forces per model and per instruction set, force gather, integration,
+// size ratio 9), the near-list refresh, pair forces per model and per instruction set, force gather, integration,
 // wall forces, measurement reductions, Morton reorder, and a STREAM triad for the machine's
 // bandwidth. Items are particles, pairs or wall candidates per second.
 // Run: OMP_NUM_THREADS=1 build/tamp_bench --benchmark_counters_tabular=true
@@ -59,6 +59,22 @@ BENCHMARK(BM_PairListBuild)
     ->ArgNames({"multilevel", "psr"})
     ->Args({1, 9})->Args({0, 9})->Args({1, 2})->Args({0, 2})
     ->Unit(benchmark::kMillisecond);
+
+// The near-list refresh (two-level Verlet list): one distance test per Verlet pair, no grid.
+void BM_NearListFilter(benchmark::State& st) {
+  Scene s = mixture_scene(20000, 2.0);
+  s.rebuild();
+  PairList near;
+  for (auto _ : st) {
+    filter_pair_list(s.list, s.ps.x.data(), s.ps.y.data(), s.ps.z.data(), s.ps.radius.data(),
+                     s.domain, 0.25 * s.skin, near);
+    benchmark::DoNotOptimize(near.pair_j.data());
+  }
+  st.SetItemsProcessed(st.iterations() * s.list.size());
+  st.counters["pairs"] = static_cast<double>(s.list.size());
+  st.counters["near_pairs"] = static_cast<double>(near.size());
+}
+BENCHMARK(BM_NearListFilter)->Unit(benchmark::kMillisecond);
 
 template <class Model>
 void BM_PairForces(benchmark::State& st) {

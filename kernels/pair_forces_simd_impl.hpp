@@ -36,7 +36,7 @@ std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
   const B zero(0.0), one(1.0), half(0.5), dtb(dt);
   const B lx(box.lx), ly(box.ly), lz(box.lz);
 
-  parallel_for(nb, [&](std::int64_t b) {
+  parallel_for(nb, [=](std::int64_t b) {
     const std::int64_t p = b * W;
     const std::int32_t* I = pi + p;
     const std::int32_t* J = pj + p;

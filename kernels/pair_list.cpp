@@ -194,7 +194,7 @@ void search_particle(std::int32_t p, const Grids& g, const double* x, const doub
 
 void build_pair_list(std::int64_t n, const double* x, const double* y, const double* z,
                      const double* r, const Domain& dom, double skin, const GridOptions& opt,
-                     PairList& out) {
+                     PairList& out, bool rows_only) {
   Grids g = make_grids(n, x, y, z, r, dom, skin, opt);
   out.n_particles = n;
   out.skin = skin;
@@ -217,7 +217,7 @@ void build_pair_list(std::int64_t n, const double* x, const double* y, const dou
   for (std::int64_t b = 0; b < nb; ++b)
     offset[b + 1] = offset[b] + static_cast<std::int64_t>(part[b].size());
   const std::int64_t npairs = offset[nb];
-  out.pair_i.resize(static_cast<std::size_t>(npairs));
+  out.pair_i.resize(rows_only ? 0 : static_cast<std::size_t>(npairs));
   out.pair_j.resize(static_cast<std::size_t>(npairs));
   TAMP_HOST_PARALLEL_FOR
   for (std::int64_t b = 0; b < nb; ++b) {
@@ -227,11 +227,18 @@ void build_pair_list(std::int64_t n, const double* x, const double* y, const dou
     std::int64_t k = o;
     for (std::int64_t p = p0; p < p1; ++p) {
       const std::int64_t end = o + out.row_start[p + 1];
-      for (; k < end; ++k) out.pair_i[k] = static_cast<std::int32_t>(p);
+      if (!rows_only)
+        for (; k < end; ++k) out.pair_i[k] = static_cast<std::int32_t>(p);
       out.row_start[p + 1] = end;
     }
   }
-  build_transpose(out);
+  if (rows_only) {
+    out.trow_start.clear(), out.tpair.clear();
+    out.trow_start.shrink_to_fit(), out.tpair.shrink_to_fit();
+    out.pair_i.shrink_to_fit();
+  } else {
+    build_transpose(out);
+  }
 }
 
 void build_transpose(PairList& out) {

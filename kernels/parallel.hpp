@@ -51,17 +51,24 @@ inline int max_threads() {
 
 // f(i) for i in [0, n) on the OpenMP threads (static schedule), or inline on one thread: an
 // OpenMP region costs a futex system call even with one thread (2-7 us on the 2-core VM, a few
-// per cent of a FIRE step at 8000 spheres).
+// per cent of a FIRE step at 8000 spheres). Each thread runs its own copy of f: with captures
+// by value, the copy is a local the loop's stores cannot alias, so its constants stay in
+// registers (a shared closure is reloaded after every store to a double).
 template <class F>
-void parallel_for(std::int64_t n, F&& f) {
+void parallel_for(std::int64_t n, const F& f) {
 #if defined(_OPENMP)
   if (n > 1 && omp_get_max_threads() > 1) {
-#pragma omp parallel for schedule(static)
-    for (std::int64_t i = 0; i < n; ++i) f(i);
+#pragma omp parallel
+    {
+      F g = f;
+#pragma omp for schedule(static)
+      for (std::int64_t i = 0; i < n; ++i) g(i);
+    }
     return;
   }
 #endif
-  for (std::int64_t i = 0; i < n; ++i) f(i);
+  F g = f;
+  for (std::int64_t i = 0; i < n; ++i) g(i);
 }
 
 // Deterministic sum of f(i) over [0, n) for a value type with += (double or small struct).

@@ -37,6 +37,9 @@ BenchResult run_bench_scene(const Packing& p, const BenchOptions& o) {
       o.mode == "frictionless" ? ContactModel::Frictionless : ContactModel::MindlinNoSlip;
   Scene s = scene_from_packing(p, model, skin);
   s.grid.multilevel = o.multilevel;
+  if (o.near_factor < 0 || o.near_factor >= 1)
+    throw std::runtime_error("--near-factor must be in [0, 1), got " + std::to_string(o.near_factor));
+  s.near_skin = o.near_factor * skin;
   if (o.simd != "auto" && o.simd != "off" && o.simd != "sse2" && o.simd != "avx2" &&
       o.simd != "avx512f")
     throw std::runtime_error("--simd must be auto, off, sse2, avx2 or avx512f, got '" + o.simd +
@@ -66,6 +69,8 @@ BenchResult run_bench_scene(const Packing& p, const BenchOptions& o) {
   r.kernel = s.simd ? simd_arch_name(s.simd_isa.c_str()) : "scalar";
 #endif
   r.rebuilds = s.rebuilds;
+  r.near_refreshes = s.near_refreshes;
+  r.near_pairs = s.list.size();
   r.particle_steps_per_s = r.wall_s > 0 ? static_cast<double>(r.n) * o.steps / r.wall_s : 0.0;
   return r;
 }

@@ -13,6 +13,7 @@ struct BenchOptions {
   int threads = 1;
   double dt = 0.0;                     // 0: 0.2 x Rayleigh time of the smallest sphere
   double skin_factor = 0.1;            // skin = factor x mean diameter (as the peer scripts)
+  double near_factor = 0.25;           // near skin = factor x skin (tamp run's start); 0: off
   bool multilevel = true;
   std::string simd = "auto";          // auto (best ISA) | off (scalar) | sse2 | avx2 | avx512f
 };
@@ -22,7 +23,8 @@ struct BenchResult {
   long contacts = 0;   // at step 0
   Mat3 stress{};       // Love-Weber at step 0, Pa, compression positive
   double dt = 0.0;
-  long steps = 0, rebuilds = 0, n = 0;
+  long steps = 0, rebuilds = 0, near_refreshes = 0, n = 0;
+  long near_pairs = 0;  // pairs the kernels ran over at the end
   double wall_s = 0.0;
   std::string kernel;  // the pair kernel that ran: scalar or the SIMD ISA
 };

@@ -456,21 +456,25 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
     move_boundary(back);
   }
   const double step_dt = dt;
-  parallel_for(n, [&](std::int64_t i) {
-    const double im = q.inv_mass[i];
-    double vx = q.vx[i], vy = q.vy[i], vz = q.vz[i];
+  double *x = q.x.data(), *y = q.y.data(), *z = q.z.data();
+  double *vxa = q.vx.data(), *vya = q.vy.data(), *vza = q.vz.data();
+  const double *fx = q.fx.data(), *fy = q.fy.data(), *fz = q.fz.data();
+  const double* inv_mass = q.inv_mass.data();
+  parallel_for(n, [=](std::int64_t i) {
+    const double im = inv_mass[i];
+    double vx = vxa[i], vy = vya[i], vz = vza[i];
     if (mixing) {
-      vx = keep * vx + mix * im * q.fx[i];
-      vy = keep * vy + mix * im * q.fy[i];
-      vz = keep * vz + mix * im * q.fz[i];
+      vx = keep * vx + mix * im * fx[i];
+      vy = keep * vy + mix * im * fy[i];
+      vz = keep * vz + mix * im * fz[i];
     } else {
-      q.x[i] -= 0.5 * step_dt * vx, q.y[i] -= 0.5 * step_dt * vy, q.z[i] -= 0.5 * step_dt * vz;
+      x[i] -= 0.5 * step_dt * vx, y[i] -= 0.5 * step_dt * vy, z[i] -= 0.5 * step_dt * vz;
       vx = vy = vz = 0.0;
     }
     const double a = im * step_dt;
-    vx += a * q.fx[i], vy += a * q.fy[i], vz += a * q.fz[i];
-    q.vx[i] = vx, q.vy[i] = vy, q.vz[i] = vz;
-    q.x[i] += step_dt * vx, q.y[i] += step_dt * vy, q.z[i] += step_dt * vz;
+    vx += a * fx[i], vy += a * fy[i], vz += a * fz[i];
+    vxa[i] = vx, vya[i] = vy, vza[i] = vz;
+    x[i] += step_dt * vx, y[i] += step_dt * vy, z[i] += step_dt * vz;
   });
   std::array<double, 6> ahead{};
   for (int w = 0; w < nb; ++w) {

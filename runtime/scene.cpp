@@ -152,11 +152,15 @@ void Scene::rebuild() {
       if (!domain.periodic[a]) d.lo[a] = has_walls ? walls.position[2 * a] : 0.0;
     ps.permute(morton_order(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), d, 4.0 * rmean));
   }
-  // 4. Pair lists and per-pair state.
+  // 4. Pair lists and per-pair state. The old ones go first (the history is saved): a
+  // rebuild then needs no more memory than a step.
+  list = PairList{};
+  outer_ = PairList{};
+  state = PairState{};
   near_on_ = near_skin > 0.0;
   if (near_on_) {
     build_pair_list(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain, skin,
-                    grid, outer_);
+                    grid, outer_, /*rows_only=*/true);
     near_skin = std::min(near_skin, 0.5 * skin);
     filter_pair_list(outer_, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain,
                      near_skin, list);
@@ -373,9 +377,8 @@ void Scene::io(StateIO& a) {
     a("zn", zn_);
     a("outer.n_particles", outer_.n_particles);
     a("outer.row_start", outer_.row_start);
-    a("outer.pair_i", outer_.pair_i);
     a("outer.pair_j", outer_.pair_j);
-    a("outer.skin", outer_.skin);  // its transposed index is not saved: nothing reads it
+    a("outer.skin", outer_.skin);  // rows only (build_pair_list rows_only)
   } else {
     near_on_ = false;
   }
