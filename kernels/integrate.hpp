@@ -98,14 +98,16 @@ inline void max_squared_displacements(const ParticleStore& ps, const double* x0,
                                       const double* y0, const double* z0, const double* x1,
                                       const double* y1, const double* z1, double& m0,
                                       double& m1) {
+#if defined(TAMP_OFFLOAD)
+  // Two passes on the device: gcc 12's nvptx reduction of two doubles needs a 16-byte atomic
+  // compare-exchange that libgomp's nvptx runtime does not have.
+  m0 = max_squared_displacement(ps, x0, y0, z0);
+  m1 = max_squared_displacement(ps, x1, y1, z1);
+#else
   const std::int64_t n = ps.n;
   const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
   double a = 0.0, b = 0.0;
-#if defined(TAMP_OFFLOAD)
-  TAMP_PRAGMA(omp target teams distribute parallel for reduction(max : a, b)
-              map(to : x[0:n], y[0:n], z[0:n], x0[0:n], y0[0:n], z0[0:n], x1[0:n], y1[0:n],
-                  z1[0:n]))
-#elif defined(_OPENMP)
+#if defined(_OPENMP)
   TAMP_PRAGMA(omp parallel for reduction(max : a, b))
 #endif
   for (std::int64_t i = 0; i < n; ++i) {
@@ -117,6 +119,7 @@ inline void max_squared_displacements(const ParticleStore& ps, const double* x0,
   }
   m0 = a;
   m1 = b;
+#endif
 }
 
 // Largest squared displacement from the affine map x -> o[a] + s[a] (x0 - o0[a]) imposed since
