@@ -157,18 +157,17 @@ void Scene::rebuild() {
   list = PairList{};
   outer_ = PairList{};
   state = PairState{};
+  near_skin = std::min(near_skin, 0.5 * skin);
   near_on_ = near_skin > 0.0;
   if (near_on_) {
     build_pair_list(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain, skin,
                     grid, outer_, /*rows_only=*/true);
-    near_skin = std::min(near_skin, 0.5 * skin);
     filter_pair_list(outer_, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain,
                      near_skin, list);
     xn_ = ps.x, yn_ = ps.y, zn_ = ps.z;
     lengthn_ = domain.length;
     last_near_step_ = step_count;
   } else {
-    outer_ = PairList{};
     build_pair_list(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain, skin,
                     grid, list);
   }
