@@ -68,6 +68,19 @@ void restore_history(const std::vector<History>& hist, Scene& s) {
   }
 }
 
+// A pair list's arrays under "NAME.*" (rows_only: row_start and pair_j, the rest left out).
+void io_pair_list(StateIO& a, const std::string& name, PairList& l, bool rows_only) {
+  a(name + ".n_particles", l.n_particles);
+  a(name + ".row_start", l.row_start);
+  if (!rows_only) a(name + ".pair_i", l.pair_i);
+  a(name + ".pair_j", l.pair_j);
+  if (!rows_only) {
+    a(name + ".trow_start", l.trow_start);
+    a(name + ".tpair", l.tpair);
+  }
+  a(name + ".skin", l.skin);
+}
+
 // One step of the adaptive rule shared by the skin and the near skin.
 double adapt(double v, std::int64_t lasted, std::int64_t short_steps, std::int64_t long_steps,
              double lo, double hi) {
@@ -164,9 +177,7 @@ void Scene::rebuild() {
                     grid, outer_, /*rows_only=*/true);
     filter_pair_list(outer_, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain,
                      near_skin, list);
-    xn_ = ps.x, yn_ = ps.y, zn_ = ps.z;
-    lengthn_ = domain.length;
-    last_near_step_ = step_count;
+    set_near_reference();
   } else {
     build_pair_list(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain, skin,
                     grid, list);
@@ -200,16 +211,20 @@ void Scene::refresh_near() {
   if (near_max > near_min && near_min > 0.0)
     near_skin = adapt(near_skin, step_count - last_near_step_, 25, 250, near_min, near_max);
   near_skin = std::min(near_skin, 0.5 * skin);
-  last_near_step_ = step_count;
   std::vector<History> hist;
   if (state_tangential_) hist = collect_history(*this);
   filter_pair_list(outer_, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain,
                    near_skin, list);
   state.resize(list.size(), state_tangential_);
   restore_history(hist, *this);
+  set_near_reference();
+  ++near_refreshes;
+}
+
+void Scene::set_near_reference() {
   xn_ = ps.x, yn_ = ps.y, zn_ = ps.z;
   lengthn_ = domain.length;
-  ++near_refreshes;
+  last_near_step_ = step_count;
 }
 
 int Scene::lists_due() const {
@@ -219,11 +234,7 @@ int Scene::lists_due() const {
     double d0 = 0.0, d1 = 0.0;
     max_squared_displacements(ps, x0_.data(), y0_.data(), z0_.data(), xn_.data(), yn_.data(),
                               zn_.data(), d0, d1);
-    double wmax = 0.0;
-    if (has_walls)
-      for (int k = 0; k < 6; ++k)
-        wmax = std::max(wmax, std::fabs(walls.position[k] - walls0_.position[k]));
-    if (std::max(std::sqrt(d0), wmax) > 0.5 * skin) return 2;
+    if (std::max(std::sqrt(d0), wall_shift()) > 0.5 * skin) return 2;
     return std::sqrt(d1) > 0.5 * near_skin ? 1 : 0;
   }
   if (rebuild_due()) return 2;
@@ -239,11 +250,14 @@ void Scene::update_lists() {
 bool Scene::needs_rebuild() const {
   if (!built_ || x0_.size() != ps.x.size()) return true;
   const double d2 = max_squared_displacement(ps, x0_.data(), y0_.data(), z0_.data());
-  double wmax = 0.0;
+  return std::max(std::sqrt(d2), wall_shift()) > 0.5 * skin;
+}
+
+double Scene::wall_shift() const {
+  double w = 0.0;
   if (has_walls)
-    for (int k = 0; k < 6; ++k)
-      wmax = std::max(wmax, std::fabs(walls.position[k] - walls0_.position[k]));
-  return std::max(std::sqrt(d2), wmax) > 0.5 * skin;
+    for (int k = 0; k < 6; ++k) w = std::max(w, std::fabs(walls.position[k] - walls0_.position[k]));
+  return w;
 }
 
 bool Scene::rebuild_due() const {
@@ -355,13 +369,7 @@ void Scene::io(StateIO& a) {
   a("grid.level_ratio", grid.level_ratio);
   a("grid.max_levels", grid.max_levels);
   a("reorder_every", reorder_every);
-  a("list.n_particles", list.n_particles);
-  a("list.row_start", list.row_start);
-  a("list.pair_i", list.pair_i);
-  a("list.pair_j", list.pair_j);
-  a("list.trow_start", list.trow_start);
-  a("list.tpair", list.tpair);
-  a("list.skin", list.skin);
+  io_pair_list(a, "list", list, false);
   // Checkpoints written before the near list have none: `list` is their Verlet list.
   if (a.saving() || a.has("near_on")) {
     a("near_on", near_on_);
@@ -374,10 +382,7 @@ void Scene::io(StateIO& a) {
     a("xn", xn_);
     a("yn", yn_);
     a("zn", zn_);
-    a("outer.n_particles", outer_.n_particles);
-    a("outer.row_start", outer_.row_start);
-    a("outer.pair_j", outer_.pair_j);
-    a("outer.skin", outer_.skin);  // rows only (build_pair_list rows_only)
+    io_pair_list(a, "outer", outer_, true);  // rows only (build_pair_list rows_only)
   } else {
     near_on_ = false;
   }

@@ -118,6 +118,8 @@ struct Scene {
   void refresh_near();
   bool near_due() const;
   int lists_due() const;  // 2: rebuild, 1: refresh the near list, 0: neither
+  double wall_shift() const;  // largest wall move since the last rebuild, m
+  void set_near_reference();  // positions, cell and step of the near list just made
   // Whether a pair apart by more than r_i + r_j + margin at the reference state (positions,
   // cell lengths) may touch now.
   bool moved_beyond(const AlignedVector<double>& x0, const AlignedVector<double>& y0,
