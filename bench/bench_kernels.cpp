@@ -218,6 +218,57 @@ void BM_StreamTriad(benchmark::State& st) {
   st.SetBytesProcessed(st.iterations() * n * 24);
 }
 BENCHMARK(BM_StreamTriad)->Arg(1 << 24)->Unit(benchmark::kMillisecond);
+
+// What a second thread can add on this core, without memory. Kind 0 saturates the
+// floating-point units from one thread (16 independent chains of 4-wide AVX2 multiply-adds),
+// kind 1 is eight dependent chains of square roots (latency-bound: one thread leaves the units
+// idle). Each iteration runs the same work on each of `threads` OpenMP threads at once. On two
+// separate cores both rates double at 2 threads; on two hyperthreads of one core (SMT
+// siblings) kind 0 stays flat and only kind 1 gains. Items are operations, summed over the
+// threads, per wall-clock second.
+typedef double v4d __attribute__((vector_size(32)));
+__attribute__((target("avx2"))) double fp_throughput_work(std::int64_t iters, double seed) {
+  v4d a[16];
+  for (int k = 0; k < 16; ++k) a[k] = v4d{seed + k, 1.0, 2.0, 3.0};
+  const v4d m = {0.9999999, 0.9999999, 0.9999999, 0.9999999}, c = {1e-7, 1e-7, 1e-7, 1e-7};
+  for (std::int64_t i = 0; i < iters; ++i)
+    for (int k = 0; k < 16; ++k) a[k] = a[k] * m + c;
+  double s = 0.0;
+  for (const v4d& v : a) s += v[0] + v[1] + v[2] + v[3];
+  return s;
+}
+double sqrt_latency_work(std::int64_t iters, double seed) {
+  double b[8];
+  for (int k = 0; k < 8; ++k) b[k] = seed + k;
+  for (std::int64_t i = 0; i < iters; ++i)
+    for (int k = 0; k < 8; ++k) b[k] = std::sqrt(b[k] + 0.5);
+  return b[0] + b[7];
+}
+void BM_CoreThroughput(benchmark::State& st) {
+  const int kind = static_cast<int>(st.range(0)), threads = static_cast<int>(st.range(1));
+  if (kind == 0 && !__builtin_cpu_supports("avx2")) {
+    st.SkipWithError("AVX2 not available on this CPU");
+    return;
+  }
+  const std::int64_t iters = 1 << 17;
+  double sink = 0.0;
+  for (auto _ : st) {
+#if defined(_OPENMP)
+#pragma omp parallel num_threads(threads) reduction(+ : sink)
+    {
+      const double seed = 1.0 + omp_get_thread_num();
+      sink += kind == 0 ? fp_throughput_work(iters, seed) : sqrt_latency_work(iters, seed);
+    }
+#else
+    sink += kind == 0 ? fp_throughput_work(iters, 1.0) : sqrt_latency_work(iters, 1.0);
+#endif
+  }
+  benchmark::DoNotOptimize(sink);
+  st.SetLabel(kind == 0 ? "fp-throughput" : "sqrt-latency");
+  st.SetItemsProcessed(st.iterations() * iters * threads * (kind == 0 ? 128 : 8));
+}
+BENCHMARK(BM_CoreThroughput)->ArgNames({"kind", "threads"})
+    ->ArgsProduct({{0, 1}, {1, 2}})->UseRealTime()->Unit(benchmark::kMillisecond);
 }  // namespace
 
 BENCHMARK_MAIN();

@@ -108,7 +108,7 @@ inline void max_squared_displacements(const ParticleStore& ps, const double* x0,
   const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
   double a = 0.0, b = 0.0;
 #if defined(_OPENMP)
-  TAMP_PRAGMA(omp parallel for reduction(max : a, b))
+  TAMP_PRAGMA(omp parallel for simd reduction(max : a, b))
 #endif
   for (std::int64_t i = 0; i < n; ++i) {
     const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];

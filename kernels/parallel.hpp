@@ -24,7 +24,7 @@
 #elif defined(_OPENMP)
 #define TAMP_PRAGMA(...) _Pragma(#__VA_ARGS__)
 #define TAMP_TARGET_FOR(...) TAMP_PRAGMA(omp parallel for schedule(static))
-#define TAMP_TARGET_FOR_MAX(var, ...) TAMP_PRAGMA(omp parallel for reduction(max : var))
+#define TAMP_TARGET_FOR_MAX(var, ...) TAMP_PRAGMA(omp parallel for simd reduction(max : var))
 #else
 #define TAMP_TARGET_FOR(...)
 #define TAMP_TARGET_FOR_MAX(var, ...)
