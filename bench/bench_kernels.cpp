@@ -1,7 +1,8 @@
 // Google Benchmark suite for the kernels: pair-list build (multi-level vs single grid at
 // size ratio 9), the near-list refresh, pair forces per model and per instruction set, force gather, integration,
-// wall forces, measurement reductions, Morton reorder, and a STREAM triad for the machine's
-// bandwidth. Items are particles, pairs or wall candidates per second.
+// wall forces, measurement reductions, Morton reorder, a STREAM triad for the machine's
+// bandwidth and a register-only test of what a second hardware thread adds (BM_CoreThroughput).
+// Items are particles, pairs or wall candidates per second.
 // Run: OMP_NUM_THREADS=1 build/tamp_bench --benchmark_counters_tabular=true
 #include <benchmark/benchmark.h>
 
