@@ -47,8 +47,8 @@ struct GridOptions {
 };
 
 // Builds the pair list for positions x,y,z and radii r (rows_only: row_start and pair_j only,
-// all that filter_pair_list reads; no pair_i or transposed index, to save memory). Throws std::runtime_error when a
-// periodic box is too small for the cut-off (L < 2 (2 rmax + skin)).
+// all that filter_pair_list reads; no pair_i or transposed index, to save memory). Throws
+// std::runtime_error when a periodic box is too small for the cut-off (L < 2 (2 rmax + skin)).
 void build_pair_list(std::int64_t n, const double* x, const double* y, const double* z,
                      const double* r, const Domain& domain, double skin,
                      const GridOptions& options, PairList& out, bool rows_only = false);

@@ -1,8 +1,10 @@
 #include "runtime/bench_scene.hpp"
 
 #include <chrono>
+#include <cstdio>
 #include <omp.h>
 #include <stdexcept>
+#include <string>
 
 #include "kernels/pair_forces_simd.hpp"
 
@@ -29,6 +31,11 @@ BenchResult run_bench_scene(const Packing& p, const BenchOptions& o) {
     throw std::runtime_error("--mode must be frictionless or mindlin, got '" + o.mode + "'");
   if (o.steps < 0) throw std::runtime_error("--steps must be >= 0");
   if (o.threads < 1) throw std::runtime_error("--threads must be >= 1");
+  if (!(o.near_factor >= 0 && o.near_factor < 1)) {  // NaN too
+    char v[32];
+    std::snprintf(v, sizeof v, "%g", o.near_factor);
+    throw std::runtime_error(std::string("--near-factor must be in [0, 1), got ") + v);
+  }
   omp_set_num_threads(o.threads);
   double rmin = 1e300, rsum = 0.0;
   for (double r : p.r) rmin = std::min(rmin, r), rsum += r;
@@ -37,8 +44,6 @@ BenchResult run_bench_scene(const Packing& p, const BenchOptions& o) {
       o.mode == "frictionless" ? ContactModel::Frictionless : ContactModel::MindlinNoSlip;
   Scene s = scene_from_packing(p, model, skin);
   s.grid.multilevel = o.multilevel;
-  if (o.near_factor < 0 || o.near_factor >= 1)
-    throw std::runtime_error("--near-factor must be in [0, 1), got " + std::to_string(o.near_factor));
   s.near_skin = o.near_factor * skin;
   if (o.simd != "auto" && o.simd != "off" && o.simd != "sse2" && o.simd != "avx2" &&
       o.simd != "avx512f")
