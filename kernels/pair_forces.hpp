@@ -201,8 +201,10 @@ void pair_forces(const PairList& list, const ParticleStore& ps, const Domain& do
 
 // Sums pair forces into particle forces: rows (first member, +) then the transposed list
 // (second member, -), in a fixed order per particle. Overwrites the particle force arrays.
+// The offload build's gather (one independent sum per particle); the host uses
+// gather_forces_parts, the same sums in the same order.
 template <bool Torques>
-void gather_forces(const PairList& list, const PairState& st, ParticleStore& ps) {
+void gather_forces_transposed(const PairList& list, const PairState& st, ParticleStore& ps) {
   const std::int64_t n = ps.n;
   const std::int64_t* rs = list.row_start.data();
   const std::int64_t* ts = list.trow_start.data();
@@ -250,6 +252,86 @@ void gather_forces(const PairList& list, const PairState& st, ParticleStore& ps)
       Tz[a] = hz;
     }
   }
+}
+
+// gather_forces_transposed's sums in its order, arranged for a CPU: each part of the partition
+// (list.part_start, one per thread) writes its rows' sums, then walks the pairs whose second
+// member it owns in pair order (its own rows, filtered, between the foreign pairs before and
+// after them) and subtracts. Per particle that is the rows, then its transposed list in pair
+// order, exactly as the transposed gather does it; but the second pass streams through the
+// pair outputs where the transposed one jumps to each pair (latency-bound: session 6).
+template <bool Torques>
+void gather_forces_parts(const PairList& list, const PairState& st, ParticleStore& ps) {
+  const std::int64_t* rs = list.row_start.data();
+  const std::int32_t* pj = list.pair_j.data();
+  const std::int64_t* ps0 = list.part_start.data();
+  const std::int64_t* fs = list.foreign_start.data();
+  const std::int32_t* fg = list.foreign.data();
+  const double *fx = st.fx.data(), *fy = st.fy.data(), *fz = st.fz.data();
+  const double *qx = st.qx.data(), *qy = st.qy.data(), *qz = st.qz.data(), *ov = st.ov.data();
+  const double* rad = ps.radius.data();
+  double *Fx = ps.fx.data(), *Fy = ps.fy.data(), *Fz = ps.fz.data();
+  double *Tx = ps.tx.data(), *Ty = ps.ty.data(), *Tz = ps.tz.data();
+  const std::int64_t parts = static_cast<std::int64_t>(list.part_start.size()) - 1;
+  parallel_for(parts, [=](std::int64_t t) {
+    const std::int64_t b0 = ps0[t], b1 = ps0[t + 1];
+    for (std::int64_t a = b0; a < b1; ++a) {
+      double gx = 0, gy = 0, gz = 0, hx = 0, hy = 0, hz = 0;
+      for (std::int64_t p = rs[a]; p < rs[a + 1]; ++p) {
+        gx += fx[p];
+        gy += fy[p];
+        gz += fz[p];
+        if constexpr (Torques) {
+          const double c = rad[a] - 0.5 * ov[p];  // the kernel's ci, to the bit
+          hx += c * qx[p];
+          hy += c * qy[p];
+          hz += c * qz[p];
+        }
+      }
+      Fx[a] = gx;
+      Fy[a] = gy;
+      Fz[a] = gz;
+      if constexpr (Torques) {
+        Tx[a] = hx;
+        Ty[a] = hy;
+        Tz[a] = hz;
+      }
+    }
+    auto second = [&](std::int64_t p) {
+      const std::int32_t j = pj[p];
+      Fx[j] -= fx[p];
+      Fy[j] -= fy[p];
+      Fz[j] -= fz[p];
+      if constexpr (Torques) {
+        const double c = rad[j] - 0.5 * ov[p];  // the kernel's cj
+        Tx[j] += c * qx[p];
+        Ty[j] += c * qy[p];
+        Tz[j] += c * qz[p];
+      }
+    };
+    for (std::int64_t k = fs[2 * t]; k < fs[2 * t + 1]; ++k) second(fg[k]);
+    if (parts == 1) {
+      for (std::int64_t p = rs[b0]; p < rs[b1]; ++p) second(p);
+    } else {
+      for (std::int64_t p = rs[b0]; p < rs[b1]; ++p)
+        if (pj[p] >= b0 && pj[p] < b1) second(p);
+    }
+    for (std::int64_t k = fs[2 * t + 1]; k < fs[2 * t + 2]; ++k) second(fg[k]);
+  });
+}
+
+template <bool Torques>
+void gather_forces(const PairList& list, const PairState& st, ParticleStore& ps) {
+#if defined(TAMP_OFFLOAD)
+  gather_forces_transposed<Torques>(list, st, ps);
+#else
+  // A list without a partition for these particles (made by hand, or read from a
+  // checkpoint) takes the transposed gather: the same result.
+  if (list.part_start.size() >= 2 && list.part_start.back() == ps.n)
+    gather_forces_parts<Torques>(list, st, ps);
+  else
+    gather_forces_transposed<Torques>(list, st, ps);
+#endif
 }
 
 }  // namespace tamp

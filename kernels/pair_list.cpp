@@ -251,6 +251,41 @@ void build_transpose(PairList& out) {
   std::vector<std::int64_t> fill(out.trow_start.begin(), out.trow_start.end() - 1);
   for (std::int64_t k = 0; k < npairs; ++k)
     out.tpair[fill[out.pair_j[k]]++] = static_cast<std::int32_t>(k);
+  build_gather_parts(out, max_threads());
+}
+
+void build_gather_parts(PairList& out, int parts) {
+  const std::int64_t n = out.n_particles, npairs = out.size();
+  const std::int64_t T =
+      std::max<std::int64_t>(1, std::min<std::int64_t>(parts, std::max<std::int64_t>(n, 1)));
+  // Boundaries at rows where the pair count passes t npairs / T.
+  out.part_start.assign(static_cast<std::size_t>(T + 1), n);
+  out.part_start[0] = 0;
+  std::int64_t a = 0;
+  for (std::int64_t t = 1; t < T; ++t) {
+    while (a < n && out.row_start[a] < t * npairs / T) ++a;
+    out.part_start[t] = std::max(a, out.part_start[t - 1]);
+  }
+  std::vector<std::int64_t> part_of(static_cast<std::size_t>(n));
+  for (std::int64_t t = 0; t < T; ++t)
+    for (std::int64_t b = out.part_start[t]; b < out.part_start[t + 1]; ++b) part_of[b] = t;
+  // Counting sort of the foreign pairs by (part of j, before or after its rows), stable.
+  out.foreign_start.assign(static_cast<std::size_t>(2 * T + 1), 0);
+  auto first_pair = [&](std::int64_t t) { return out.row_start[out.part_start[t]]; };
+  auto slot = [&](std::int64_t p, std::int64_t t) { return 2 * t + (p >= first_pair(t + 1)); };
+  for (std::int64_t t = 0; t < T && T > 1; ++t)
+    for (std::int64_t p = first_pair(t); p < first_pair(t + 1); ++p) {
+      const std::int64_t u = part_of[out.pair_j[p]];
+      if (u != t) ++out.foreign_start[slot(p, u) + 1];
+    }
+  for (std::int64_t k = 0; k < 2 * T; ++k) out.foreign_start[k + 1] += out.foreign_start[k];
+  out.foreign.resize(static_cast<std::size_t>(out.foreign_start[2 * T]));
+  std::vector<std::int64_t> fill(out.foreign_start.begin(), out.foreign_start.end() - 1);
+  for (std::int64_t t = 0; t < T && T > 1; ++t)
+    for (std::int64_t p = first_pair(t); p < first_pair(t + 1); ++p) {
+      const std::int64_t u = part_of[out.pair_j[p]];
+      if (u != t) out.foreign[fill[slot(p, u)]++] = static_cast<std::int32_t>(p);
+    }
 }
 
 void filter_pair_list(const PairList& in, const double* x, const double* y, const double* z,

@@ -36,6 +36,13 @@ struct PairList {
   AlignedVector<std::int32_t> pair_i, pair_j;
   std::vector<std::int64_t> trow_start;      // n+1
   std::vector<std::int32_t> tpair;           // pair indices, grouped by second member
+  // Host gather partition (gather_forces_parts): part t owns particles [part_start[t],
+  // part_start[t + 1]); `foreign` holds, per part, the pairs whose second member it owns but
+  // whose row it does not, in pair order: those before its rows at [foreign_start[2t],
+  // foreign_start[2t + 1]), those after at [foreign_start[2t + 1], foreign_start[2t + 2]).
+  std::vector<std::int64_t> part_start;      // parts + 1
+  std::vector<std::int64_t> foreign_start;   // 2 parts + 1
+  std::vector<std::int32_t> foreign;
   double skin = 0.0;
   std::int64_t size() const { return static_cast<std::int64_t>(pair_j.size()); }
 };
@@ -59,8 +66,13 @@ void build_pair_list(std::int64_t n, const double* x, const double* y, const dou
 void filter_pair_list(const PairList& in, const double* x, const double* y, const double* z,
                       const double* r, const Domain& domain, double skin, PairList& out);
 
-// Fills out.trow_start and out.tpair from its rows.
+// Fills out.trow_start and out.tpair from its rows, and the gather partition for
+// max_threads() parts.
 void build_transpose(PairList& out);
+
+// The gather partition for `parts` parts of about equal pair counts (any count gives the
+// same forces: only which thread sums which particle changes).
+void build_gather_parts(PairList& out, int parts);
 
 // Reference O(N^2) search with the same criterion, for tests.
 std::vector<std::pair<std::int32_t, std::int32_t>> brute_force_pairs(

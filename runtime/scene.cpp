@@ -370,6 +370,7 @@ void Scene::io(StateIO& a) {
   a("grid.max_levels", grid.max_levels);
   a("reorder_every", reorder_every);
   io_pair_list(a, "list", list, false);
+  if (!a.saving()) build_gather_parts(list, max_threads());
   // Checkpoints written before the near list have none: `list` is their Verlet list.
   if (a.saving() || a.has("near_on")) {
     a("near_on", near_on_);

@@ -222,6 +222,41 @@ TEST(Determinism, OneAndTwoThreadsBitwiseIdentical) {
   EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0);
 }
 
+// The host's partitioned gather must give the transposed gather's forces and torques to the
+// bit, for any number of parts (threads): one part, two, and more parts than a small list has
+// boundaries to spare. Pair forces from overlapping spheres of size ratio 9, spinning.
+TEST(Gather, PartsMatchTransposedBitwise) {
+  for (bool periodic : {false, true}) {
+    Scene s = random_mixture(periodic, 7, ContactModel::MindlinSliding);
+    s.material.friction = 0.3;
+    s.dt = 2e-8;
+    std::mt19937_64 g(11);
+    for (std::int64_t i = 0; i < s.ps.n; ++i)
+      s.ps.wz[i] = 10.0 * (static_cast<double>(g() >> 11) * 0x1p-53 - 0.5);
+    for (int k = 0; k < 20; ++k) s.step();  // springs loaded
+    pair_forces<MindlinSliding>(s.list, s.ps, s.domain, s.material, s.dt, s.state);
+    ASSERT_GT(count_contacts(s), 300);
+    gather_forces_transposed<true>(s.list, s.state, s.ps);
+    std::vector<double> want;
+    for (auto* a : {&s.ps.fx, &s.ps.fy, &s.ps.fz, &s.ps.tx, &s.ps.ty, &s.ps.tz})
+      want.insert(want.end(), a->begin(), a->begin() + s.ps.n);
+    for (int parts : {1, 2, 3, 7, 64}) {
+      build_gather_parts(s.list, parts);
+      for (auto* a : {&s.ps.fx, &s.ps.fy, &s.ps.fz, &s.ps.tx, &s.ps.ty, &s.ps.tz})
+        std::fill(a->begin(), a->end(), 1.0);  // stale values must all be overwritten
+      gather_forces_parts<true>(s.list, s.state, s.ps);
+      std::vector<double> got;
+      for (auto* a : {&s.ps.fx, &s.ps.fy, &s.ps.fz, &s.ps.tx, &s.ps.ty, &s.ps.tz})
+        got.insert(got.end(), a->begin(), a->begin() + s.ps.n);
+      ASSERT_EQ(got.size(), want.size());
+      EXPECT_EQ(std::memcmp(got.data(), want.data(), got.size() * sizeof(double)), 0)
+          << parts << " parts, periodic " << periodic;
+      EXPECT_EQ(s.list.part_start.size(), static_cast<std::size_t>(parts + 1));
+      if (parts > 1) EXPECT_GT(s.list.foreign.size(), 0u) << parts << " parts";
+    }
+  }
+}
+
 // The SIMD pair kernel (the widest ISA this CPU has) must reproduce the scalar kernel bit for
 // bit: same operations in the same order, no FMA contraction. Random overlapping spheres of size
 // ratio 9, spinning, with Coulomb sliding active, periodic and between walls.
