@@ -98,20 +98,30 @@ BENCHMARK(BM_PairForces<MindlinNoSlip>)->Unit(benchmark::kMillisecond);
 // pass over the pairs in pair order), 1: the transposed gather of the offload build (same
 // result, to the bit), at size ratio 2 (dense) and 7.5 (the default scene's, mostly skin pairs).
 void BM_Gather(benchmark::State& st) {
-  Scene s = mixture_scene(20000, st.range(1) == 0 ? 2.0 : 7.5);
-  s.set_model(ContactModel::MindlinNoSlip);
+  Scene s = mixture_scene(st.range(2), st.range(1) == 0 ? 2.0 : 7.5);
+  const bool torques = st.range(3) != 0;
+  if (torques) s.set_model(ContactModel::MindlinNoSlip);
   s.dt = 1e-8;
   s.rebuild();
-  pair_forces<MindlinNoSlip>(s.list, s.ps, s.domain, s.material, s.dt, s.state);
+  if (torques) pair_forces<MindlinNoSlip>(s.list, s.ps, s.domain, s.material, s.dt, s.state);
+  else pair_forces<Frictionless>(s.list, s.ps, s.domain, s.material, s.dt, s.state);
   for (auto _ : st) {
-    if (st.range(0) == 0) gather_forces_parts<true>(s.list, s.state, s.ps);
-    else gather_forces_transposed<true>(s.list, s.state, s.ps);
+    if (st.range(0) == 0) {
+      if (torques) gather_forces_parts<true>(s.list, s.state, s.ps);
+      else gather_forces_parts<false>(s.list, s.state, s.ps);
+    } else {
+      if (torques) gather_forces_transposed<true>(s.list, s.state, s.ps);
+      else gather_forces_transposed<false>(s.list, s.state, s.ps);
+    }
     benchmark::ClobberMemory();
   }
   st.SetItemsProcessed(st.iterations() * s.ps.n);
   st.counters["pairs"] = static_cast<double>(s.list.size());
 }
-BENCHMARK(BM_Gather)->ArgsProduct({{0, 1}, {0, 1}})->Unit(benchmark::kMillisecond);
+// Args: gather (0 partitioned, 1 transposed), PSR (0: 2, 1: 7.5), spheres, torques.
+BENCHMARK(BM_Gather)
+    ->ArgsProduct({{0, 1}, {0, 1}, {20000, 100000}, {0, 1}})
+    ->Unit(benchmark::kMillisecond);
 
 void BM_Integrate(benchmark::State& st) {
   Scene s = mixture_scene(20000, 2.0);
