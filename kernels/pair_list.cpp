@@ -170,6 +170,15 @@ void search_particle(std::int32_t p, const Grids& g, const double* x, const doub
     const Level& L = g.levels[m];
     if (L.members.empty()) continue;
     int cx[3], cy[3], cz[3];
+    // A grid of 8 or more cells along an axis keeps the candidates of the cells next to p
+    // within a quarter of the box unless they are across its boundary: min_image's shortcut
+    // is then mostly taken; on coarser grids (the coarse level at size ratio 9) it is not.
+    bool quick[3];
+    for (int a = 0; a < 3; ++a) quick[a] = L.nc[a] >= 8;
+    auto image = [&](double d, int a) {
+      return quick[a] ? min_image(d, dom.length[a], dom.periodic[a])
+                      : min_image_always(d, dom.length[a], dom.periodic[a]);
+    };
     int nx = neighbour_cells(cell_coord(x[p], L, 0, dom), L.nc[0], dom.periodic[0], cx);
     int ny = neighbour_cells(cell_coord(y[p], L, 1, dom), L.nc[1], dom.periodic[1], cy);
     int nz = neighbour_cells(cell_coord(z[p], L, 2, dom), L.nc[2], dom.periodic[2], cz);
@@ -180,9 +189,9 @@ void search_particle(std::int32_t p, const Grids& g, const double* x, const doub
           for (std::int64_t k = L.cell_start[cell]; k < L.cell_start[cell + 1]; ++k) {
             std::int32_t q = L.members[k];
             if (m == lp && q <= p) continue;
-            double dx = min_image(L.mx[k] - xp, dom.length[0], dom.periodic[0]);
-            double dy = min_image(L.my[k] - yp, dom.length[1], dom.periodic[1]);
-            double dz = min_image(L.mz[k] - zp, dom.length[2], dom.periodic[2]);
+            double dx = image(L.mx[k] - xp, 0);
+            double dy = image(L.my[k] - yp, 1);
+            double dz = image(L.mz[k] - zp, 2);
             double cut = rp + L.mr[k] + skin;
             if (dx * dx + dy * dy + dz * dz < cut * cut) emit(q);
           }

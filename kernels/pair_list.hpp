@@ -83,7 +83,16 @@ std::vector<std::pair<std::int32_t, std::int32_t>> brute_force_pairs(
 std::vector<std::int32_t> morton_order(std::int64_t n, const double* x, const double* y,
                                        const double* z, const Domain& domain, double h);
 
+// For |d| <= length / 4 the rounded d / length + 0.5 lies in [0.25, 0.75], so the floor is 0
+// and the result is d itself: the test returns it without the division, to the same bit.
 inline double min_image(double d, double length, bool periodic) {
+  if (!periodic || std::fabs(d) <= 0.25 * length) return d;
+  return d - length * std::floor(d / length + 0.5);
+}
+
+// min_image without the test, for loops where |d| > length / 4 is common (the test would be
+// mispredicted): the same value.
+inline double min_image_always(double d, double length, bool periodic) {
   if (!periodic) return d;
   return d - length * std::floor(d / length + 0.5);
 }
