@@ -26,7 +26,7 @@ void integrate_kernel(ParticleStore& ps, double dt, double alpha) {
   const double *tx = ps.tx.data(), *ty = ps.ty.data(), *tz = ps.tz.data();
   const double *im = ps.inv_mass.data(), *ii = ps.inv_inertia.data();
   [[maybe_unused]] const std::int64_t nr = Rotation ? n : 0;
-  TAMP_TARGET_FOR(map(to : fx[0:n], fy[0:n], fz[0:n], tx[0:nr], ty[0:nr], tz[0:nr], im[0:n],
+  TAMP_TARGET_FOR_SIMD(map(to : fx[0:n], fy[0:n], fz[0:n], tx[0:nr], ty[0:nr], tz[0:nr], im[0:n],
                       ii[0:nr])
                   map(tofrom : x[0:n], y[0:n], z[0:n], vx[0:n], vy[0:n], vz[0:n], wx[0:nr],
                       wy[0:nr], wz[0:nr]))
@@ -68,7 +68,7 @@ void integrate(ParticleStore& ps, double dt, double alpha) {
 
 // Affine map of one coordinate of a periodic cell about its lower corner: p -> lo + f (p - lo).
 inline void affine_map(double* p, std::int64_t n, double lo, double f) {
-  TAMP_TARGET_FOR(map(tofrom : p[0:n]))
+  TAMP_TARGET_FOR_SIMD(map(tofrom : p[0:n]))
   for (std::int64_t i = 0; i < n; ++i) p[i] = lo + f * (p[i] - lo);
 }
 

@@ -19,14 +19,20 @@
 #if defined(TAMP_OFFLOAD)
 #define TAMP_PRAGMA(...) _Pragma(#__VA_ARGS__)
 #define TAMP_TARGET_FOR(...) TAMP_PRAGMA(omp target teams distribute parallel for __VA_ARGS__)
+#define TAMP_TARGET_FOR_SIMD(...) TAMP_TARGET_FOR(__VA_ARGS__)
 #define TAMP_TARGET_FOR_MAX(var, ...) \
   TAMP_PRAGMA(omp target teams distribute parallel for reduction(max : var) __VA_ARGS__)
 #elif defined(_OPENMP)
 #define TAMP_PRAGMA(...) _Pragma(#__VA_ARGS__)
 #define TAMP_TARGET_FOR(...) TAMP_PRAGMA(omp parallel for schedule(static))
+// Element-wise loops (each iteration reads and writes only its own index): vectorised on the
+// host, which the compiler does not do by itself past a few arrays that might overlap.
+// Element-wise arithmetic is exact in any lane, so results keep every bit.
+#define TAMP_TARGET_FOR_SIMD(...) TAMP_PRAGMA(omp parallel for simd schedule(static))
 #define TAMP_TARGET_FOR_MAX(var, ...) TAMP_PRAGMA(omp parallel for simd reduction(max : var))
 #else
 #define TAMP_TARGET_FOR(...)
+#define TAMP_TARGET_FOR_SIMD(...)
 #define TAMP_TARGET_FOR_MAX(var, ...)
 #endif
 
@@ -68,6 +74,27 @@ void parallel_for(std::int64_t n, const F& f) {
   }
 #endif
   F g = f;
+  for (std::int64_t i = 0; i < n; ++i) g(i);
+}
+
+// parallel_for for element-wise bodies (f(i) reads and writes only index i), vectorised too.
+template <class F>
+void parallel_for_simd(std::int64_t n, const F& f) {
+#if defined(_OPENMP)
+  if (n > 1 && omp_get_max_threads() > 1) {
+#pragma omp parallel
+    {
+      F g = f;
+#pragma omp for simd schedule(static)
+      for (std::int64_t i = 0; i < n; ++i) g(i);
+    }
+    return;
+  }
+#endif
+  F g = f;
+#if defined(_OPENMP)
+#pragma omp simd
+#endif
   for (std::int64_t i = 0; i < n; ++i) g(i);
 }
 

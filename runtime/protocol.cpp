@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <sstream>
 #include <stdexcept>
+#include <type_traits>
 
 #include "kernels/parallel.hpp"
 #include "runtime/checkpoint.hpp"
@@ -460,22 +461,27 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
   double *vxa = q.vx.data(), *vya = q.vy.data(), *vza = q.vz.data();
   const double *fx = q.fx.data(), *fy = q.fy.data(), *fz = q.fz.data();
   const double* inv_mass = q.inv_mass.data();
-  parallel_for(n, [=](std::int64_t i) {
-    const double im = inv_mass[i];
-    double vx = vxa[i], vy = vya[i], vz = vza[i];
-    if (mixing) {
-      vx = keep * vx + mix * im * fx[i];
-      vy = keep * vy + mix * im * fy[i];
-      vz = keep * vz + mix * im * fz[i];
-    } else {
-      x[i] -= 0.5 * step_dt * vx, y[i] -= 0.5 * step_dt * vy, z[i] -= 0.5 * step_dt * vz;
-      vx = vy = vz = 0.0;
-    }
-    const double a = im * step_dt;
-    vx += a * fx[i], vy += a * fy[i], vz += a * fz[i];
-    vxa[i] = vx, vya[i] = vy, vza[i] = vz;
-    x[i] += step_dt * vx, y[i] += step_dt * vy, z[i] += step_dt * vz;
-  });
+  // The branch is a template argument, so each loop has no condition and vectorises.
+  const auto update = [=](auto mixing_c) {
+    return [=](std::int64_t i) {
+      const double im = inv_mass[i];
+      double vx = vxa[i], vy = vya[i], vz = vza[i];
+      if constexpr (decltype(mixing_c)::value) {
+        vx = keep * vx + mix * im * fx[i];
+        vy = keep * vy + mix * im * fy[i];
+        vz = keep * vz + mix * im * fz[i];
+      } else {
+        x[i] -= 0.5 * step_dt * vx, y[i] -= 0.5 * step_dt * vy, z[i] -= 0.5 * step_dt * vz;
+        vx = vy = vz = 0.0;
+      }
+      const double a = im * step_dt;
+      vx += a * fx[i], vy += a * fy[i], vz += a * fz[i];
+      vxa[i] = vx, vya[i] = vy, vza[i] = vz;
+      x[i] += step_dt * vx, y[i] += step_dt * vy, z[i] += step_dt * vz;
+    };
+  };
+  if (mixing) parallel_for_simd(n, update(std::true_type{}));
+  else parallel_for_simd(n, update(std::false_type{}));
   std::array<double, 6> ahead{};
   for (int w = 0; w < nb; ++w) {
     wv[w] += dt * gw[w] / wall_mass;
