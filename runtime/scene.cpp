@@ -209,7 +209,7 @@ void Scene::rebuild() {
 
 void Scene::refresh_near() {
   if (near_max > near_min && near_min > 0.0)
-    near_skin = adapt(near_skin, step_count - last_near_step_, 25, 250, near_min, near_max);
+    near_skin = adapt(near_skin, step_count - last_near_step_, 25, kNearLongSteps, near_min, near_max);
   near_skin = std::min(near_skin, 0.5 * skin);
   std::vector<History> hist;
   if (state_tangential_) hist = collect_history(*this);
@@ -235,10 +235,18 @@ int Scene::lists_due() const {
     max_squared_displacements(ps, x0_.data(), y0_.data(), z0_.data(), xn_.data(), yn_.data(),
                               zn_.data(), d0, d1);
     if (std::max(std::sqrt(d0), wall_shift()) > 0.5 * skin) return 2;
-    return std::sqrt(d1) > 0.5 * near_skin ? 1 : 0;
+    return std::sqrt(d1) > 0.5 * near_skin || near_quiet() ? 1 : 0;
   }
   if (rebuild_due()) return 2;
-  return near_due() ? 1 : 0;
+  return near_due() || near_quiet() ? 1 : 0;
+}
+
+bool Scene::near_quiet() const {
+  // No refresh for twice the adaptive rule's long interval: refresh anyway, so that the near
+  // skin shrinks (a quasi-static probe otherwise keeps the compression's wide one, and its
+  // skin pairs, to the end). A refresh keeps every pair that can touch: no force changes.
+  return near_on_ && near_max > near_min && near_min > 0.0 && near_skin > near_min &&
+         step_count - last_near_step_ >= 2 * kNearLongSteps;
 }
 
 void Scene::update_lists() {

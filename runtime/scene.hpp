@@ -54,10 +54,12 @@ struct Scene {
   // when a particle has moved near_skin / 2. A packing holds few contacts per listed pair
   // (rattling fines, skin pairs), so the kernels skip most of the list. The near skin adapts
   // like the skin (x 1.25 when a near list lasted under 25 steps, / 1.25 over 250) within
-  // [near_min, near_max] and at most skin / 2. 0: `list` is the Verlet list itself. Forces
-  // are bitwise the same either way: a dropped pair is one that exerts none.
+  // [near_min, near_max] and at most skin / 2; a near list that lasts 500 steps is refreshed
+  // anyway, so that the near skin shrinks in a quasi-static stage. 0: `list` is the Verlet
+  // list itself. Forces are bitwise the same either way: a dropped pair is one that exerts none.
   double near_skin = 0.0;                 // m
   double near_min = 0.0, near_max = 0.0;  // m
+  static constexpr std::int64_t kNearLongSteps = 250;  // a near list this old shrinks the skin
   std::int64_t near_refreshes = 0;
 
   PairList list;
@@ -117,6 +119,7 @@ struct Scene {
   bool near_on_ = false;              // list is a near list of outer_
   void refresh_near();
   bool near_due() const;
+  bool near_quiet() const;  // adaptive, above near_min and unrefreshed for 2 x kNearLongSteps
   int lists_due() const;  // 2: rebuild, 1: refresh the near list, 0: neither
   double wall_shift() const;  // largest wall move since the last rebuild, m
   void set_near_reference();  // positions, cell and step of the near list just made

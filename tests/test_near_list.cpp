@@ -111,6 +111,38 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Combine(::testing::Bool(), ::testing::Values(ContactModel::Frictionless,
                                                             ContactModel::MindlinNoSlip)));
 
+// A near list that lasts 2 x kNearLongSteps is refreshed anyway, so that a quasi-static stage
+// (the probe) sheds the skin pairs the compression's wide near skin kept. Same trajectory.
+TEST(NearList, QuietSceneShrinksTheNearSkinBitwise) {
+  Scene a = moving_mixture(false, ContactModel::MindlinNoSlip);
+  Scene b = moving_mixture(false, ContactModel::MindlinNoSlip);
+  const double rmin = min_radius(a);
+  for (Scene* s : {&a, &b}) {
+    s->zero_velocities();
+    s->dt *= 1e-3;  // quasi-static: the contacts load and unload, and little moves
+    s->skin = 0.8 * rmin;
+  }
+  b.near_skin = 0.4 * rmin, b.near_min = 0.02 * rmin, b.near_max = 0.8 * rmin;
+  a.rebuild();
+  b.rebuild();
+  const std::int64_t first = b.list.size(), rebuilds = b.rebuilds;
+  for (int k = 0; k < 4 * Scene::kNearLongSteps + 10; ++k) {
+    a.step();
+    b.step();
+  }
+  for (std::int64_t i = 0; i < a.ps.n; ++i) {
+    ASSERT_EQ(a.ps.x[i], b.ps.x[i]) << i;
+    ASSERT_EQ(a.ps.fy[i], b.ps.fy[i]) << i;
+    ASSERT_EQ(a.ps.tz[i], b.ps.tz[i]) << i;
+  }
+  EXPECT_EQ(b.rebuilds, rebuilds);     // no motion worth a rebuild
+  EXPECT_EQ(b.near_refreshes, 2);      // at 500 and 1000 steps, for quiet alone
+  EXPECT_DOUBLE_EQ(b.near_skin, 0.4 * rmin / 1.25 / 1.25);
+  EXPECT_LT(b.list.size(), first);     // fewer kernel pairs
+  EXPECT_GE(b.list.size(), count_contacts(b));
+  EXPECT_GT(count_contacts(b), 50);      // with forces (and springs) throughout
+}
+
 TEST(WallMask, NoMaskedWallIsTouched) {
   // Walls outside a candidate's mask are not evaluated; the rebuild test must keep them out of
   // reach. Check every step, against every wall, while the walls squeeze the sample.
