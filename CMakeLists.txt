@@ -29,6 +29,10 @@ add_compile_options(-Wall -Wextra)
 # No FMA contraction: the SIMD kernels then give bit-identical results to the scalar ones on
 # every ISA, and results do not change between a portable and a -march=native build.
 add_compile_options(-ffp-contract=off)
+# Floating-point operations are assumed not to trap (nothing here reads or enables the FP
+# exception flags): gcc may then evaluate both sides of a select and vectorise the loop
+# (the damped integration's sign(v) branch); every value stays the same, to the bit.
+add_compile_options(-fno-trapping-math)
 if(TAMP_NATIVE)
   add_compile_options(-march=native)
 endif()
