@@ -1,11 +1,13 @@
 // Google Benchmark suite for the kernels: pair-list build (multi-level vs single grid at
 // size ratio 9), the near-list refresh, pair forces per model and per instruction set, force gather, integration,
 // wall forces, measurement reductions, Morton reorder, a STREAM triad for the machine's
-// bandwidth and a register-only test of what a second hardware thread adds (BM_CoreThroughput).
+// bandwidth, its scaling to two threads by working set (BM_StreamScaling) and a register-only
+// test of what a second hardware thread adds (BM_CoreThroughput).
 // Items are particles, pairs or wall candidates per second.
 // Run: OMP_NUM_THREADS=1 build/tamp_bench --benchmark_counters_tabular=true
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -236,6 +238,38 @@ void BM_StreamTriad(benchmark::State& st) {
   st.SetBytesProcessed(st.iterations() * n * 24);
 }
 BENCHMARK(BM_StreamTriad)->Arg(1 << 24)->Unit(benchmark::kMillisecond);
+
+// What a second thread can add when the work is moving data: the triad over a working set
+// of range(0) KiB on range(1) threads, repeated inside one parallel region with the same static
+// slices every pass (no region, no barrier between passes), so each thread's slice stays in
+// its own caches when it fits. Bytes per second summed over the threads; the 2-thread rate over
+// the 1-thread one is the most a memory-bound kernel of that working set can scale here.
+void BM_StreamScaling(benchmark::State& st) {
+  const std::int64_t n = st.range(0) * 1024 / 24;
+  [[maybe_unused]] const int threads = static_cast<int>(st.range(1));
+  AlignedVector<double> a(n, 0.0), b(n, 1.0), c(n, 2.0);
+  const std::int64_t passes = std::max<std::int64_t>(1, (std::int64_t{1} << 24) / n);
+  for (auto _ : st) {
+    double* pa = a.data();
+    const double *pb = b.data(), *pc = c.data();
+#if defined(_OPENMP)
+#pragma omp parallel num_threads(threads)
+#endif
+    for (std::int64_t r = 0; r < passes; ++r) {
+#if defined(_OPENMP)
+#pragma omp for schedule(static) nowait
+#endif
+      for (std::int64_t i = 0; i < n; ++i) pa[i] = pb[i] + 1.0000001 * pc[i];
+    }
+    benchmark::ClobberMemory();
+  }
+  st.SetBytesProcessed(st.iterations() * passes * n * 24);
+}
+BENCHMARK(BM_StreamScaling)
+    ->ArgNames({"KiB", "threads"})
+    ->ArgsProduct({{256, 768, 4096, 16384, 131072}, {1, 2}})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
 
 // What a second thread can add on this core, without memory. Kind 0 saturates the
 // floating-point units from one thread (16 independent chains of 4-wide AVX2 multiply-adds),
