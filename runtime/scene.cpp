@@ -208,8 +208,9 @@ void Scene::rebuild() {
 }
 
 void Scene::refresh_near() {
-  if (near_max > near_min && near_min > 0.0)
-    near_skin = adapt(near_skin, step_count - last_near_step_, 25, kNearLongSteps, near_min, near_max);
+  if (near_adaptive())
+    near_skin =
+        adapt(near_skin, step_count - last_near_step_, 25, kNearLongSteps, near_min, near_max);
   near_skin = std::min(near_skin, 0.5 * skin);
   std::vector<History> hist;
   if (state_tangential_) hist = collect_history(*this);
@@ -245,7 +246,7 @@ bool Scene::near_quiet() const {
   // No refresh for twice the adaptive rule's long interval: refresh anyway, so that the near
   // skin shrinks (a quasi-static probe otherwise keeps the compression's wide one, and its
   // skin pairs, to the end). A refresh keeps every pair that can touch: no force changes.
-  return near_on_ && near_max > near_min && near_min > 0.0 && near_skin > near_min &&
+  return near_on_ && near_adaptive() && near_skin > near_min &&
          step_count - last_near_step_ >= 2 * kNearLongSteps;
 }
 

@@ -119,6 +119,7 @@ struct Scene {
   bool near_on_ = false;              // list is a near list of outer_
   void refresh_near();
   bool near_due() const;
+  bool near_adaptive() const { return near_max > near_min && near_min > 0.0; }
   bool near_quiet() const;  // adaptive, above near_min and unrefreshed for 2 x kNearLongSteps
   int lists_due() const;  // 2: rebuild, 1: refresh the near list, 0: neither
   double wall_shift() const;  // largest wall move since the last rebuild, m
