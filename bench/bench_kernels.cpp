@@ -1,6 +1,6 @@
 // Google Benchmark suite for the kernels: pair-list build (multi-level vs single grid at
 // size ratio 9), the near-list refresh, pair forces per model and per instruction set, force gather, integration,
-// wall forces, measurement reductions, Morton reorder, a STREAM triad for the machine's
+// wall forces, measurement reductions, cell-order reorder, a STREAM triad for the machine's
 // bandwidth, its scaling to two threads by working set (BM_StreamScaling) and a register-only
 // test of what a second hardware thread adds (BM_CoreThroughput).
 // Items are particles, pairs or wall candidates per second.
@@ -208,13 +208,13 @@ void BM_Reductions(benchmark::State& st) {
 }
 BENCHMARK(BM_Reductions)->ArgName("kind")->DenseRange(0, 3)->Unit(benchmark::kMicrosecond);
 
-// Morton reorder of the particle store (every 10th rebuild): order, then permute every array.
+// Cell-order reorder of the particle store (every 10th rebuild): order, then permute every array.
 void BM_Reorder(benchmark::State& st) {
   Scene s = mixture_scene(20000, 2.0);
   Domain d = s.domain;
   for (auto _ : st) {
-    auto perm = morton_order(s.ps.n, s.ps.x.data(), s.ps.y.data(), s.ps.z.data(), d,
-                             4.0 * s.ps.radius[0]);
+    auto perm = cell_order(s.ps.n, s.ps.x.data(), s.ps.y.data(), s.ps.z.data(), d,
+                           2.0 * s.ps.radius[0]);
     s.ps.permute(perm);
     benchmark::ClobberMemory();
   }

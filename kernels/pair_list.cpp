@@ -353,35 +353,31 @@ std::vector<std::pair<std::int32_t, std::int32_t>> brute_force_pairs(
   return pairs;
 }
 
-namespace {
-std::uint64_t spread_bits(std::uint64_t v) {
-  v &= 0x1fffff;
-  v = (v | v << 32) & 0x1f00000000ffffULL;
-  v = (v | v << 16) & 0x1f0000ff0000ffULL;
-  v = (v | v << 8) & 0x100f00f00f00f00fULL;
-  v = (v | v << 4) & 0x10c30c30c30c30c3ULL;
-  v = (v | v << 2) & 0x1249249249249249ULL;
-  return v;
-}
-}  // namespace
-
-std::vector<std::int32_t> morton_order(std::int64_t n, const double* x, const double* y,
-                                       const double* z, const Domain& dom, double h) {
+// Row-major cells (x fastest, then y, then z): the neighbours of a particle lie within two
+// slabs of cells of it, a window of a few thousand particles at N = 100 000 (a few hundred KB
+// of the kernels' arrays, inside L2), where a Morton curve jumps far at its block boundaries.
+// bench-scene, 100k packing, 1 thread, both orders at once on the two vCPUs and swapped:
+// Hertz-Mindlin +3 to +11 %, frictionless +21 to +29 % (docs/performance.md, session 9).
+std::vector<std::int32_t> cell_order(std::int64_t n, const double* x, const double* y,
+                                     const double* z, const Domain& dom, double h) {
   const double* pos[3] = {x, y, z};
   std::array<double, 3> lo{};
+  std::array<std::uint64_t, 3> nc{};
   for (int d = 0; d < 3; ++d) {
     lo[d] = dom.lo[d];
-    if (!dom.periodic[d])
-      for (std::int64_t i = 0; i < n; ++i) lo[d] = std::min(lo[d], pos[d][i]);
+    double hi = dom.lo[d] + dom.length[d];
+    for (std::int64_t i = 0; i < n; ++i) {
+      if (!dom.periodic[d]) lo[d] = std::min(lo[d], pos[d][i]);
+      hi = std::max(hi, pos[d][i]);
+    }
+    nc[d] = static_cast<std::uint64_t>(std::max(0.0, (hi - lo[d]) / h)) + 1;
   }
   std::vector<std::uint64_t> key(static_cast<std::size_t>(n));
   for (std::int64_t i = 0; i < n; ++i) {
-    std::uint64_t k = 0;
-    for (int d = 0; d < 3; ++d) {
-      double t = std::max(0.0, (pos[d][i] - lo[d]) / h);
-      k |= spread_bits(static_cast<std::uint64_t>(t)) << d;
-    }
-    key[i] = k;
+    std::uint64_t c[3];
+    for (int d = 0; d < 3; ++d)
+      c[d] = std::min(nc[d] - 1, static_cast<std::uint64_t>(std::max(0.0, (pos[d][i] - lo[d]) / h)));
+    key[i] = (c[2] * nc[1] + c[1]) * nc[0] + c[0];
   }
   std::vector<std::int32_t> perm(static_cast<std::size_t>(n));
   std::iota(perm.begin(), perm.end(), 0);

@@ -79,9 +79,9 @@ std::vector<std::pair<std::int32_t, std::int32_t>> brute_force_pairs(
     std::int64_t n, const double* x, const double* y, const double* z, const double* r,
     const Domain& domain, double skin);
 
-// Permutation that sorts particles along a Morton curve of cells of edge h.
-std::vector<std::int32_t> morton_order(std::int64_t n, const double* x, const double* y,
-                                       const double* z, const Domain& domain, double h);
+// Permutation that sorts particles by row-major cells of edge h (x fastest), ties by index.
+std::vector<std::int32_t> cell_order(std::int64_t n, const double* x, const double* y,
+                                     const double* z, const Domain& domain, double h);
 
 // For |d| <= length / 4 the rounded d / length + 0.5 lies in [0.25, 0.75], so the floor is 0
 // and the result is d itself: the test returns it without the division, to the same bit.

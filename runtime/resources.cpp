@@ -29,7 +29,7 @@ constexpr double kParticleBytes = 18 * 8 + 2 * 4 + 3 * 8 + 2 * 8;
 // Per pair-list entry: pair_i, pair_j, the transposed index; PairState's forces, fn, tangential
 // springs and the torque factors (n x tangential force, overlap): 11 doubles.
 constexpr double kPairBytes = 3 * 4 + 11 * 8;
-// Transients on top, per particle and per pair: a rebuild (cell grids, Morton keys and the
+// Transients on top, per particle and per pair: a rebuild (cell grids, cell-order keys and the
 // permutation buffer; per-block pair buffers and the tangential history kept across it), the
 // generation (candidate diameters, prefix sums, the PSD, the copies into the store) and the
 // result file (copies in user order, contacts, PSD).

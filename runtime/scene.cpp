@@ -155,7 +155,7 @@ void Scene::rebuild() {
       pos[a][i] = lo + t;
     }
   }
-  // 3. Reorder along a Morton curve so neighbours are near in memory.
+  // 3. Reorder by cells of one mean diameter so neighbours are near in memory.
   if (reorder_every > 0 && rebuilds % reorder_every == 0) {
     double rmean = 0.0;
     for (std::int64_t i = 0; i < ps.n; ++i) rmean += ps.radius[i];
@@ -163,7 +163,7 @@ void Scene::rebuild() {
     Domain d = domain;
     for (int a = 0; a < 3; ++a)
       if (!domain.periodic[a]) d.lo[a] = has_walls ? walls.position[2 * a] : 0.0;
-    ps.permute(morton_order(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), d, 4.0 * rmean));
+    ps.permute(cell_order(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), d, 2.0 * rmean));
   }
   // 4. Pair lists and per-pair state. The old ones go first (the history is saved): a
   // rebuild then needs no more memory than a step.

@@ -47,7 +47,7 @@ struct Scene {
   GridOptions grid;
   bool simd = true;        // SIMD pair kernel where built (bit-identical to the scalar one)
   std::string simd_isa;    // "sse2" | "avx2" | "avx512f"; empty: the best this CPU has
-  int reorder_every = 10;   // reorder the store in Morton order every this many rebuilds (0: never)
+  int reorder_every = 10;   // reorder the store by cells every this many rebuilds (0: never)
 
   // Two-level Verlet list (near_skin > 0): the kernels run over `list`, the pairs of the
   // Verlet list (skin) within r_i + r_j + near_skin, refreshed from it without a grid search

@@ -252,7 +252,9 @@ TEST(Gather, PartsMatchTransposedBitwise) {
       EXPECT_EQ(std::memcmp(got.data(), want.data(), got.size() * sizeof(double)), 0)
           << parts << " parts, periodic " << periodic;
       EXPECT_EQ(s.list.part_start.size(), static_cast<std::size_t>(parts + 1));
-      if (parts > 1) EXPECT_GT(s.list.foreign.size(), 0u) << parts << " parts";
+      if (parts > 1) {
+        EXPECT_GT(s.list.foreign.size(), 0u) << parts << " parts";
+      }
     }
   }
 }

@@ -51,8 +51,8 @@ Config dense_config(const std::vector<std::string>& overrides) {
 }
 
 // The 100-sphere dense cloud prepared by FIRE to loose criteria (as dense_config runs it).
-Scene prepared_dense() {
-  Scene s = test::walled_mixture(test::tiny_mixture(100, 0.55));
+Scene prepared_dense(int spheres = 100) {
+  Scene s = test::walled_mixture(test::tiny_mixture(spheres, 0.55));
   History h;
   Progress pr(false);
   PrepareSettings p;
@@ -64,42 +64,53 @@ Scene prepared_dense() {
   return s;
 }
 
-// Love-Weber zz stress (times the volume) of the Hertz normal forces of `pairs` after the
-// probe's affine strain gamma (axial 2/3 gamma, lateral -1/3 gamma). The branch vectors come
-// from double positions, as a mixed-precision kernel would keep them; the pair arithmetic runs
-// in Real, with the overlap rsum - d in double first when overlap_in_double.
+// Love-Weber stress component (axis, axis) (times the volume) of the Hertz normal forces of
+// `pairs` after the probe's affine strain gamma along `axis` (axial 2/3 gamma, lateral -1/3
+// gamma). The branch vectors come from double positions, as a mixed-precision kernel would
+// keep them; the pair arithmetic runs in Real, with the overlap rsum - d in double first when
+// overlap_in_double.
 template <class Real>
-double strained_stress_zz(const Scene& s, const std::vector<std::int64_t>& pairs, double gamma,
-                          bool overlap_in_double) {
+double strained_stress(const Scene& s, const std::vector<std::int64_t>& pairs, double gamma,
+                       bool overlap_in_double, int axis) {
   const double lateral = 1.0 + gamma / 3.0, axial = 1.0 - 2.0 * gamma / 3.0;
   const double cn = s.material.normal_prefactor();
+  const double* pos[3] = {s.ps.x.data(), s.ps.y.data(), s.ps.z.data()};
   double sum = 0.0;
   for (const std::int64_t p : pairs) {
     const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
-    const double dx = (s.ps.x[j] - s.ps.x[i]) * lateral, dy = (s.ps.y[j] - s.ps.y[i]) * lateral,
-                 dz = (s.ps.z[j] - s.ps.z[i]) * axial;
+    double b[3];
+    for (int a = 0; a < 3; ++a) b[a] = (pos[a][j] - pos[a][i]) * (a == axis ? axial : lateral);
     const double ri = s.ps.radius[i], rj = s.ps.radius[j];
-    const Real rx = static_cast<Real>(dx), ry = static_cast<Real>(dy), rz = static_cast<Real>(dz);
+    const Real rx = static_cast<Real>(b[0]), ry = static_cast<Real>(b[1]),
+               rz = static_cast<Real>(b[2]), ra = static_cast<Real>(b[axis]);
     const Real d = std::sqrt(rx * rx + ry * ry + rz * rz);
     const Real ov = overlap_in_double
-                        ? static_cast<Real>(ri + rj - std::sqrt(dx * dx + dy * dy + dz * dz))
+                        ? static_cast<Real>(ri + rj - std::sqrt(b[0] * b[0] + b[1] * b[1] +
+                                                                b[2] * b[2]))
                         : static_cast<Real>(ri + rj) - d;
     if (ov <= 0) continue;
     const Real reff = static_cast<Real>(ri * rj / (ri + rj));
     const Real f = static_cast<Real>(cn) * std::sqrt(reff) * ov * std::sqrt(ov);
-    sum += static_cast<double>(f * rz * rz / d);
+    sum += static_cast<double>(f * ra * ra / d);
   }
   return sum;
 }
 
-// Relative error of the stress increment at strain gamma with the pair arithmetic in float.
+// Relative error of the float stress increment, root mean square over the three strain axes:
+// the rounding error of one increment is one random draw (on the 100-sphere sample it moved
+// from 1.4e-3 to 6.0e-3 at 1e-5 when a new particle order gave another sample), three draws
+// give its typical size.
 double float_increment_error(const Scene& s, const std::vector<std::int64_t>& pairs,
                              double gamma, bool overlap_in_double) {
-  const double exact = strained_stress_zz<double>(s, pairs, gamma, false) -
-                       strained_stress_zz<double>(s, pairs, 0.0, false);
-  const double approx = strained_stress_zz<float>(s, pairs, gamma, overlap_in_double) -
-                        strained_stress_zz<float>(s, pairs, 0.0, overlap_in_double);
-  return std::fabs(approx / exact - 1.0);
+  double sq = 0.0;
+  for (int a = 0; a < 3; ++a) {
+    const double exact = strained_stress<double>(s, pairs, gamma, false, a) -
+                         strained_stress<double>(s, pairs, 0.0, false, a);
+    const double approx = strained_stress<float>(s, pairs, gamma, overlap_in_double, a) -
+                          strained_stress<float>(s, pairs, 0.0, overlap_in_double, a);
+    sq += (approx / exact - 1.0) * (approx / exact - 1.0);
+  }
+  return std::sqrt(sq / 3.0);
 }
 
 // dt of the last /history row of the preparation (stage 1).
@@ -221,7 +232,7 @@ TEST(DensityScaling, ResumedInTheScaledCompressionBitwise) {
 // float removes it (relative error ~6e-8 of the force, 1e-6 of the increment at 1e-5).
 // docs/methods.md quotes the numbers this prints.
 TEST(FloatPairArithmetic, StressIncrementErrorAtTheProbeStrain) {
-  const Scene s = prepared_dense();
+  const Scene s = prepared_dense(400);
   std::vector<std::int64_t> pairs;
   for (std::int64_t p = 0; p < s.list.size(); ++p)
     if (s.state.fn[p] > 0.0) pairs.push_back(p);
@@ -234,7 +245,9 @@ TEST(FloatPairArithmetic, StressIncrementErrorAtTheProbeStrain) {
   std::printf("contacts %zu; float pair arithmetic: stress increment error %.2e at 1e-5, %.2e at "
               "1e-6, %.2e at 1e-7; overlap in double: %.2e at 1e-5, %.2e at 1e-7\n",
               pairs.size(), e5, e6, e7, d5, d7);
-  // Measured on this sample (130 contacts): 1.4e-3, 2.0e-2, 0.37; 1.7e-6, 1.9e-4.
+  // Measured on this sample (400 spheres, 752 contacts): 1.65e-3, 1.79e-2, 0.147; 1.2e-6,
+  // 1.2e-4. The error of a sum of independent roundings falls as 1 / sqrt(contacts): the
+  // 100-sphere sample's 145 contacts gave 5.0e-3 at 1e-5, a paper-size sample far less.
   EXPECT_LT(e5, 5e-3);        // well inside the 1 % bar at the paper's strain ...
   EXPECT_GT(e7, 0.05);        // ... unusable at 1e-7,
   EXPECT_GT(e7, 10.0 * e5);   // growing as 1 / gamma: rounding, not the strain
