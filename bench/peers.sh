@@ -66,7 +66,8 @@ v = collections.defaultdict(list); m = collections.defaultdict(list); c = collec
 for r, code, mode, n, steps, pss, rss, cpu in rows:
     v[(n, mode, code)].append(float(pss)); m[(n, mode, code)].append(float(rss))
     c[(n, mode, code)].append(int(n) * int(steps) / float(cpu))
-codes = ['tamp', 'lammps', 'liggghts', 'yade']
+# Columns only for the codes that ran (CODES may leave some out).
+codes = [k for k in ['tamp', 'lammps', 'liggghts', 'yade'] if any(key[2] == k for key in v)]
 lines = ['| N | mode | ' + ' | '.join(codes) + f' | tamp / fastest peer | tamp {threads} threads / 1 |',
          '|---|---|' + '---|' * (len(codes) + 2)]
 cpu = ['| N | mode | ' + ' | '.join(f'{c_} per CPU-s' for c_ in codes) + ' | tamp / fastest peer |',
