@@ -111,6 +111,9 @@ void BM_Gather(benchmark::State& st) {
     if (st.range(0) == 0) {
       if (torques) gather_forces_parts<true>(s.list, s.state, s.ps);
       else gather_forces_parts<false>(s.list, s.state, s.ps);
+    } else if (st.range(0) == 2) {
+      if (torques) gather_forces_parts_backward<true>(s.list, s.state, s.ps);
+      else gather_forces_parts_backward<false>(s.list, s.state, s.ps);
     } else {
       if (torques) gather_forces_transposed<true>(s.list, s.state, s.ps);
       else gather_forces_transposed<false>(s.list, s.state, s.ps);
@@ -120,9 +123,10 @@ void BM_Gather(benchmark::State& st) {
   st.SetItemsProcessed(st.iterations() * s.ps.n);
   st.counters["pairs"] = static_cast<double>(s.list.size());
 }
-// Args: gather (0 partitioned, 1 transposed), PSR (0: 2, 1: 7.5), spheres, torques.
+// Args: gather (0 partitioned, 1 transposed, 2 partitioned in one pass), PSR (0: 2, 1: 7.5),
+// spheres, torques.
 BENCHMARK(BM_Gather)
-    ->ArgsProduct({{0, 1}, {0, 1}, {20000, 100000}, {0, 1}})
+    ->ArgsProduct({{0, 1, 2}, {0, 1}, {20000, 100000}, {0, 1}})
     ->Unit(benchmark::kMillisecond);
 
 void BM_Integrate(benchmark::State& st) {

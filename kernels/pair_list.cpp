@@ -226,19 +226,34 @@ void build_pair_list(std::int64_t n, const double* x, const double* y, const dou
   for (std::int64_t b = 0; b < nb; ++b)
     offset[b + 1] = offset[b] + static_cast<std::int64_t>(part[b].size());
   const std::int64_t npairs = offset[nb];
-  out.pair_i.resize(rows_only ? 0 : static_cast<std::size_t>(npairs));
-  out.pair_j.resize(static_cast<std::size_t>(npairs));
+  // Found pairs (searcher, partner) in search order, then each moved to the row of its member
+  // of higher index, stably (a counting sort): the same list for any thread count.
+  std::vector<std::int32_t> fi(static_cast<std::size_t>(npairs)), fj(fi.size());
   TAMP_HOST_PARALLEL_FOR
   for (std::int64_t b = 0; b < nb; ++b) {
     const auto& buf = part[static_cast<std::size_t>(b)];
     const std::int64_t p0 = n * b / nb, p1 = n * (b + 1) / nb, o = offset[b];
-    std::copy(buf.begin(), buf.end(), out.pair_j.begin() + o);
     std::int64_t k = o;
-    for (std::int64_t p = p0; p < p1; ++p) {
-      const std::int64_t end = o + out.row_start[p + 1];
-      if (!rows_only)
-        for (; k < end; ++k) out.pair_i[k] = static_cast<std::int32_t>(p);
-      out.row_start[p + 1] = end;
+    for (std::int64_t p = p0; p < p1; ++p)
+      for (const std::int64_t end = o + out.row_start[p + 1]; k < end; ++k) {
+        const std::int32_t q = buf[static_cast<std::size_t>(k - o)];
+        fi[k] = std::max(static_cast<std::int32_t>(p), q);
+        fj[k] = std::min(static_cast<std::int32_t>(p), q);
+      }
+  }
+  part.clear();
+  part.shrink_to_fit();
+  std::fill(out.row_start.begin(), out.row_start.end(), 0);
+  for (std::int64_t k = 0; k < npairs; ++k) ++out.row_start[fi[k] + 1];
+  for (std::int64_t p = 0; p < n; ++p) out.row_start[p + 1] += out.row_start[p];
+  out.pair_i.resize(rows_only ? 0 : static_cast<std::size_t>(npairs));
+  out.pair_j.resize(static_cast<std::size_t>(npairs));
+  {
+    std::vector<std::int64_t> fill(out.row_start.begin(), out.row_start.end() - 1);
+    for (std::int64_t k = 0; k < npairs; ++k) {
+      const std::int64_t o = fill[fi[k]]++;
+      out.pair_j[o] = fj[k];
+      if (!rows_only) out.pair_i[o] = fi[k];
     }
   }
   if (rows_only) {
@@ -268,6 +283,13 @@ void build_gather_parts(PairList& out, int parts) {
   const std::int64_t T =
       std::max<std::int64_t>(1, std::min<std::int64_t>(parts, std::max<std::int64_t>(n, 1)));
   // Boundaries at rows where the pair count passes t npairs / T.
+  out.backward = true;
+  for (std::int64_t a = 0; a < n && out.backward; ++a)
+    for (std::int64_t p = out.row_start[a]; p < out.row_start[a + 1]; ++p)
+      if (out.pair_j[p] >= a) {
+        out.backward = false;
+        break;
+      }
   out.part_start.assign(static_cast<std::size_t>(T + 1), n);
   out.part_start[0] = 0;
   std::int64_t a = 0;

@@ -1,7 +1,9 @@
 // Verlet pair list in CSR form, built from a multi-level cell grid.
 //
-// Each unordered pair within (r_i + r_j + skin) appears once, in the row of its "owner" (the
-// particle whose search found it). Rows are contiguous so a pair kernel streams through them;
+// Each unordered pair within (r_i + r_j + skin) appears once, in the row of its member of
+// higher index (the second member has the lower index: its data were just read as a row of its
+// own, and the gather can finish a particle's row before any later row subtracts from it).
+// Rows are contiguous so a pair kernel streams through them;
 // the transposed index lists, per particle, the pairs it takes part in as the second member,
 // so forces can be gathered per particle without atomics (deterministic for any thread count).
 //
@@ -43,6 +45,9 @@ struct PairList {
   std::vector<std::int64_t> part_start;      // parts + 1
   std::vector<std::int64_t> foreign_start;   // 2 parts + 1
   std::vector<std::int32_t> foreign;
+  // Every pair's second member has a lower index than its row (set by build_gather_parts):
+  // the host gather then needs one pass, and no part has foreign pairs before its rows.
+  bool backward = false;
   double skin = 0.0;
   std::int64_t size() const { return static_cast<std::int64_t>(pair_j.size()); }
 };

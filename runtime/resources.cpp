@@ -30,10 +30,11 @@ constexpr double kParticleBytes = 18 * 8 + 2 * 4 + 3 * 8 + 2 * 8;
 // springs and the torque factors (n x tangential force, overlap): 11 doubles.
 constexpr double kPairBytes = 3 * 4 + 11 * 8;
 // Transients on top, per particle and per pair: a rebuild (cell grids, cell-order keys and the
-// permutation buffer; per-block pair buffers and the tangential history kept across it), the
+// permutation buffer; the found pairs, 8 bytes each while they are moved to the rows of their
+// higher-index members, and the tangential history kept across it), the
 // generation (candidate diameters, prefix sums, the PSD, the copies into the store) and the
 // result file (copies in user order, contacts, PSD).
-constexpr double kRebuildParticle = 72, kRebuildPair = 4 + 32;
+constexpr double kRebuildParticle = 72, kRebuildPair = 8 + 32;
 constexpr double kGenerationParticle = 16 + 16 + 36 + 32 + 36;
 constexpr double kResultParticle = 36 + 64, kResultPair = 40;
 // Allocations that do not scale with the sample: HDF5 buffers, thread stacks, the history.

@@ -162,6 +162,13 @@ TEST_P(PairListVsBrute, SamePairsAtBuildAndAfterMoves) {
                                     s.ps.radius.data(), s.domain, s.skin);
       ASSERT_EQ(got, want) << "seed " << seed << " round " << round;
       ASSERT_GT(got.size(), 100u);
+      // Each pair in the row of its member of higher index, rows in order.
+      ASSERT_TRUE(s.list.backward);
+      for (std::int64_t a = 0; a < s.ps.n; ++a)
+        for (std::int64_t p = s.list.row_start[a]; p < s.list.row_start[a + 1]; ++p) {
+          ASSERT_EQ(s.list.pair_i[p], a);
+          ASSERT_LT(s.list.pair_j[p], a);
+        }
       // Move everything randomly (periodic particles may leave the box: rebuild wraps).
       std::mt19937_64 g(seed * 10 + round);
       for (std::int64_t i = 0; i < s.ps.n; ++i) {
@@ -222,10 +229,25 @@ TEST(Determinism, OneAndTwoThreadsBitwiseIdentical) {
   EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0);
 }
 
-// The host's partitioned gather must give the transposed gather's forces and torques to the
-// bit, for any number of parts (threads): one part, two, and more parts than a small list has
-// boundaries to spare. Pair forces from overlapping spheres of size ratio 9, spinning.
+// The host's partitioned gathers (two passes, and one pass on the backward lists the build
+// makes) must give the transposed gather's forces and torques to the bit, for any number of
+// parts (threads): one part, two, and more parts than a small list has boundaries to spare.
+// Pair forces from overlapping spheres of size ratio 9, spinning.
 TEST(Gather, PartsMatchTransposedBitwise) {
+  {  // a list with a pair in the row of its lower member is not backward
+    PairList l;
+    l.n_particles = 3;
+    l.row_start = {0, 1, 1, 2};
+    l.pair_i = {0, 2};
+    l.pair_j = {1, 1};
+    build_gather_parts(l, 1);
+    EXPECT_FALSE(l.backward);
+    l.row_start = {0, 0, 1, 2};
+    l.pair_i = {1, 2};
+    l.pair_j = {0, 1};
+    build_gather_parts(l, 2);
+    EXPECT_TRUE(l.backward);
+  }
   for (bool periodic : {false, true}) {
     Scene s = random_mixture(periodic, 7, ContactModel::MindlinSliding);
     s.material.friction = 0.3;
@@ -240,17 +262,20 @@ TEST(Gather, PartsMatchTransposedBitwise) {
     std::vector<double> want;
     for (auto* a : {&s.ps.fx, &s.ps.fy, &s.ps.fz, &s.ps.tx, &s.ps.ty, &s.ps.tz})
       want.insert(want.end(), a->begin(), a->begin() + s.ps.n);
-    for (int parts : {1, 2, 3, 7, 64}) {
+    for (int parts : {1, 2, 3, 7, 64})
+    for (bool one_pass : {false, true}) {
       build_gather_parts(s.list, parts);
+      ASSERT_TRUE(s.list.backward);
       for (auto* a : {&s.ps.fx, &s.ps.fy, &s.ps.fz, &s.ps.tx, &s.ps.ty, &s.ps.tz})
         std::fill(a->begin(), a->end(), 1.0);  // stale values must all be overwritten
-      gather_forces_parts<true>(s.list, s.state, s.ps);
+      if (one_pass) gather_forces_parts_backward<true>(s.list, s.state, s.ps);
+      else gather_forces_parts<true>(s.list, s.state, s.ps);
       std::vector<double> got;
       for (auto* a : {&s.ps.fx, &s.ps.fy, &s.ps.fz, &s.ps.tx, &s.ps.ty, &s.ps.tz})
         got.insert(got.end(), a->begin(), a->begin() + s.ps.n);
       ASSERT_EQ(got.size(), want.size());
       EXPECT_EQ(std::memcmp(got.data(), want.data(), got.size() * sizeof(double)), 0)
-          << parts << " parts, periodic " << periodic;
+          << parts << " parts, periodic " << periodic << ", one pass " << one_pass;
       EXPECT_EQ(s.list.part_start.size(), static_cast<std::size_t>(parts + 1));
       if (parts > 1) {
         EXPECT_GT(s.list.foreign.size(), 0u) << parts << " parts";

@@ -162,12 +162,14 @@ TEST(LinearProbe, AgreesWithDynamicProbeOnMixtureAtStrain1e6) {
 // `tamp run` with probe.method = "linear": the probe stage is the solve (no time steps) and
 // the summary carries its diagnostics. G0 within the 5 % tolerance of the dynamic regression
 // value of this sample (tests/test_cli.cpp; measured: 0.5 % below, the secant at 1e-5).
+// tiny.toml at seed 1, probed both ways: seed 3's sample (the regression scene's) has a
+// negative pivot that changes G0 by 0.2 %, which the guard rejects by design (tested below);
+// this test needs a sample that is a stable equilibrium.
 TEST(LinearProbe, RunProtocolWithMethodLinear) {
-  const Config cfg = load_config(std::string(TAMP_SOURCE_DIR) + "/configs/ci/tiny.toml",
-                                 {"probe.method=\"linear\""});
+  const std::string path = std::string(TAMP_SOURCE_DIR) + "/configs/ci/tiny.toml";
+  const Config cfg = load_config(path, {"probe.method=\"linear\"", "sample.seed=1"});
   const nlohmann::json j = run_protocol(cfg, "", 1);
-  std::ifstream gf(std::string(TAMP_SOURCE_DIR) + "/tests/data/regression_tiny.json");
-  const nlohmann::json g = nlohmann::json::parse(gf);
+  const nlohmann::json g = run_protocol(load_config(path, {"sample.seed=1"}), "", 1);
   EXPECT_NEAR(j["G0"].get<double>() / g["G0"].get<double>(), 1.0, 0.05);
   EXPECT_NEAR(j["G0_contact"].get<double>() / j["G0"].get<double>(), 1.0, 1e-3);
   EXPECT_DOUBLE_EQ(j["gamma"].get<double>(), cfg.probe.shear_strain);

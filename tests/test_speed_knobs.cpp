@@ -3,6 +3,7 @@
 // (prepare.mass_scaling), the error a float pair kernel on double positions would make at the
 // probe's strain (the kernels are double only), and the frictionless probe when sliding is
 // allowed at zero friction.
+#include <array>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -64,25 +65,27 @@ Scene prepared_dense(int spheres = 100) {
   return s;
 }
 
-// Love-Weber stress component (axis, axis) (times the volume) of the Hertz normal forces of
-// `pairs` after the probe's affine strain gamma along `axis` (axial 2/3 gamma, lateral -1/3
-// gamma). The branch vectors come from double positions, as a mixed-precision kernel would
-// keep them; the pair arithmetic runs in Real, with the overlap rsum - d in double first when
-// overlap_in_double.
+// Love-Weber stress component n.sigma.n (times the volume) of the Hertz normal forces of
+// `pairs` after the probe's affine strain gamma along the unit vector n (axial 2/3 gamma,
+// lateral -1/3 gamma: F = (1 + gamma / 3) I - gamma n n). The branch vectors come from double
+// positions, as a mixed-precision kernel would keep them; the pair arithmetic runs in Real,
+// with the overlap rsum - d in double first when overlap_in_double.
 template <class Real>
 double strained_stress(const Scene& s, const std::vector<std::int64_t>& pairs, double gamma,
-                       bool overlap_in_double, int axis) {
-  const double lateral = 1.0 + gamma / 3.0, axial = 1.0 - 2.0 * gamma / 3.0;
+                       bool overlap_in_double, const std::array<double, 3>& n) {
   const double cn = s.material.normal_prefactor();
   const double* pos[3] = {s.ps.x.data(), s.ps.y.data(), s.ps.z.data()};
   double sum = 0.0;
   for (const std::int64_t p : pairs) {
     const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
-    double b[3];
-    for (int a = 0; a < 3; ++a) b[a] = (pos[a][j] - pos[a][i]) * (a == axis ? axial : lateral);
+    double b0[3], b[3];
+    for (int a = 0; a < 3; ++a) b0[a] = pos[a][j] - pos[a][i];
+    const double bn = b0[0] * n[0] + b0[1] * n[1] + b0[2] * n[2];
+    for (int a = 0; a < 3; ++a) b[a] = (1.0 + gamma / 3.0) * b0[a] - gamma * bn * n[a];
     const double ri = s.ps.radius[i], rj = s.ps.radius[j];
     const Real rx = static_cast<Real>(b[0]), ry = static_cast<Real>(b[1]),
-               rz = static_cast<Real>(b[2]), ra = static_cast<Real>(b[axis]);
+               rz = static_cast<Real>(b[2]);
+    const Real rn = static_cast<Real>(b[0] * n[0] + b[1] * n[1] + b[2] * n[2]);
     const Real d = std::sqrt(rx * rx + ry * ry + rz * rz);
     const Real ov = overlap_in_double
                         ? static_cast<Real>(ri + rj - std::sqrt(b[0] * b[0] + b[1] * b[1] +
@@ -91,26 +94,34 @@ double strained_stress(const Scene& s, const std::vector<std::int64_t>& pairs, d
     if (ov <= 0) continue;
     const Real reff = static_cast<Real>(ri * rj / (ri + rj));
     const Real f = static_cast<Real>(cn) * std::sqrt(reff) * ov * std::sqrt(ov);
-    sum += static_cast<double>(f * ra * ra / d);
+    sum += static_cast<double>(f * rn * rn / d);
   }
   return sum;
 }
 
-// Relative error of the float stress increment, root mean square over the three strain axes:
-// the rounding error of one increment is one random draw (on the 100-sphere sample it moved
-// from 1.4e-3 to 6.0e-3 at 1e-5 when a new particle order gave another sample), three draws
-// give its typical size.
+// Relative error of the float stress increment, root mean square over 13 strain directions
+// (the axes, the face and the body diagonals): the rounding error of one increment is one
+// random draw (on the 100-sphere sample it moved from 1.4e-3 to 6.0e-3 at 1e-5 when a new
+// particle order gave another sample), 13 draws give its typical size.
 double float_increment_error(const Scene& s, const std::vector<std::int64_t>& pairs,
                              double gamma, bool overlap_in_double) {
+  std::vector<std::array<double, 3>> dirs;
+  for (int x = -1; x <= 1; ++x)
+    for (int y = -1; y <= 1; ++y)
+      for (int z = 0; z <= 1; ++z) {
+        if (z == 0 && (y < 0 || (y == 0 && x <= 0))) continue;  // one of each +-n
+        const double l = std::sqrt(double(x * x + y * y + z * z));
+        dirs.push_back({x / l, y / l, z / l});
+      }
   double sq = 0.0;
-  for (int a = 0; a < 3; ++a) {
-    const double exact = strained_stress<double>(s, pairs, gamma, false, a) -
-                         strained_stress<double>(s, pairs, 0.0, false, a);
-    const double approx = strained_stress<float>(s, pairs, gamma, overlap_in_double, a) -
-                          strained_stress<float>(s, pairs, 0.0, overlap_in_double, a);
+  for (const auto& n : dirs) {
+    const double exact = strained_stress<double>(s, pairs, gamma, false, n) -
+                         strained_stress<double>(s, pairs, 0.0, false, n);
+    const double approx = strained_stress<float>(s, pairs, gamma, overlap_in_double, n) -
+                          strained_stress<float>(s, pairs, 0.0, overlap_in_double, n);
     sq += (approx / exact - 1.0) * (approx / exact - 1.0);
   }
-  return std::sqrt(sq / 3.0);
+  return std::sqrt(sq / static_cast<double>(dirs.size()));
 }
 
 // dt of the last /history row of the preparation (stage 1).
@@ -245,9 +256,9 @@ TEST(FloatPairArithmetic, StressIncrementErrorAtTheProbeStrain) {
   std::printf("contacts %zu; float pair arithmetic: stress increment error %.2e at 1e-5, %.2e at "
               "1e-6, %.2e at 1e-7; overlap in double: %.2e at 1e-5, %.2e at 1e-7\n",
               pairs.size(), e5, e6, e7, d5, d7);
-  // Measured on this sample (400 spheres, 752 contacts): 1.65e-3, 1.79e-2, 0.147; 1.2e-6,
-  // 1.2e-4. The error of a sum of independent roundings falls as 1 / sqrt(contacts): the
-  // 100-sphere sample's 145 contacts gave 5.0e-3 at 1e-5, a paper-size sample far less.
+  // Measured on this sample (400 spheres, 716 contacts): 1.67e-3, 1.98e-2, 9.5e-2; 1.25e-6,
+  // 1.22e-4. The error of a sum of independent roundings falls as 1 / sqrt(contacts): the
+  // 100-sphere sample's 143 contacts give 6.4e-3 at 1e-5, a paper-size sample far less.
   EXPECT_LT(e5, 5e-3);        // well inside the 1 % bar at the paper's strain ...
   EXPECT_GT(e7, 0.05);        // ... unusable at 1e-7,
   EXPECT_GT(e7, 10.0 * e5);   // growing as 1 / gamma: rounding, not the strain
