@@ -383,8 +383,9 @@ void gather_forces_parts_backward(const PairList& list, const PairState& st, Par
 }
 
 // Pair outputs (bytes) above which the host gather reads them in one pass: at 20 000 spheres
-// (4 MB with torques) two passes are 9 % faster, at 100 000 (20 MB) one pass is ~15 % faster
-// (bench-scene, the shared packings, session 9): about where they stop fitting in cache here.
+// (4 MB with torques) two passes make the step about 5 % faster, at 100 000 (20 MB) one pass
+// makes it 1.3-1.8x faster (bench-scene, Hertz-Mindlin, docs/performance.md session 9): about
+// where the outputs stop staying in cache between two passes here.
 inline constexpr double kGatherOnePassBytes = 8.0 * (1 << 20);
 
 template <bool Torques>
