@@ -112,8 +112,8 @@ void BM_Gather(benchmark::State& st) {
       if (torques) gather_forces_parts<true>(s.list, s.state, s.ps);
       else gather_forces_parts<false>(s.list, s.state, s.ps);
     } else if (st.range(0) == 2) {
-      if (torques) gather_forces_parts_backward<true>(s.list, s.state, s.ps);
-      else gather_forces_parts_backward<false>(s.list, s.state, s.ps);
+      if (torques) gather_forces_parts<true, true>(s.list, s.state, s.ps);
+      else gather_forces_parts<false, true>(s.list, s.state, s.ps);
     } else {
       if (torques) gather_forces_transposed<true>(s.list, s.state, s.ps);
       else gather_forces_transposed<false>(s.list, s.state, s.ps);

@@ -260,75 +260,14 @@ void gather_forces_transposed(const PairList& list, const PairState& st, Particl
 // after them) and subtracts. Per particle that is the rows, then its transposed list in pair
 // order, exactly as the transposed gather does it; but the second pass streams through the
 // pair outputs where the transposed one jumps to each pair (latency-bound: session 6).
-template <bool Torques>
+// OnePass, for a backward list only (list.backward: each pair in the row of its member of
+// higher index, so no part has foreign pairs before its rows): each row's pairs are subtracted
+// from their second members while the row is summed (lower indices: their rows are already
+// written). The same operations in the same order, so the same bits; each pair output is read
+// once instead of twice, which pays when the outputs do not stay in cache between two passes
+// (gather_forces picks it by their size).
+template <bool Torques, bool OnePass = false>
 void gather_forces_parts(const PairList& list, const PairState& st, ParticleStore& ps) {
-  const std::int64_t* rs = list.row_start.data();
-  const std::int32_t* pj = list.pair_j.data();
-  const std::int64_t* ps0 = list.part_start.data();
-  const std::int64_t* fs = list.foreign_start.data();
-  const std::int32_t* fg = list.foreign.data();
-  const double *fx = st.fx.data(), *fy = st.fy.data(), *fz = st.fz.data();
-  const double *qx = st.qx.data(), *qy = st.qy.data(), *qz = st.qz.data(), *ov = st.ov.data();
-  const double* rad = ps.radius.data();
-  double *Fx = ps.fx.data(), *Fy = ps.fy.data(), *Fz = ps.fz.data();
-  double *Tx = ps.tx.data(), *Ty = ps.ty.data(), *Tz = ps.tz.data();
-  const std::int64_t parts = static_cast<std::int64_t>(list.part_start.size()) - 1;
-  parallel_for(parts, [=](std::int64_t t) {
-    const std::int64_t b0 = ps0[t], b1 = ps0[t + 1];
-    for (std::int64_t a = b0; a < b1; ++a) {
-      double gx = 0, gy = 0, gz = 0, hx = 0, hy = 0, hz = 0;
-      for (std::int64_t p = rs[a]; p < rs[a + 1]; ++p) {
-        gx += fx[p];
-        gy += fy[p];
-        gz += fz[p];
-        if constexpr (Torques) {
-          const double c = rad[a] - 0.5 * ov[p];  // the kernel's ci, to the bit
-          hx += c * qx[p];
-          hy += c * qy[p];
-          hz += c * qz[p];
-        }
-      }
-      Fx[a] = gx;
-      Fy[a] = gy;
-      Fz[a] = gz;
-      if constexpr (Torques) {
-        Tx[a] = hx;
-        Ty[a] = hy;
-        Tz[a] = hz;
-      }
-    }
-    auto second = [&](std::int64_t p) {
-      const std::int32_t j = pj[p];
-      Fx[j] -= fx[p];
-      Fy[j] -= fy[p];
-      Fz[j] -= fz[p];
-      if constexpr (Torques) {
-        const double c = rad[j] - 0.5 * ov[p];  // the kernel's cj
-        Tx[j] += c * qx[p];
-        Ty[j] += c * qy[p];
-        Tz[j] += c * qz[p];
-      }
-    };
-    for (std::int64_t k = fs[2 * t]; k < fs[2 * t + 1]; ++k) second(fg[k]);
-    if (parts == 1) {
-      for (std::int64_t p = rs[b0]; p < rs[b1]; ++p) second(p);
-    } else {
-      for (std::int64_t p = rs[b0]; p < rs[b1]; ++p)
-        if (pj[p] >= b0 && pj[p] < b1) second(p);
-    }
-    for (std::int64_t k = fs[2 * t + 1]; k < fs[2 * t + 2]; ++k) second(fg[k]);
-  });
-}
-
-// gather_forces_parts in one pass, for a backward list (list.backward: each pair in the row of
-// its member of higher index): each part walks its rows once, writes a row's sum to its
-// particle, then subtracts the row's pairs from their second members that it owns (lower
-// indices: their rows are already written), then the foreign pairs after its rows (there are
-// none before). Per particle the same operations in the same order, so the same bits; each
-// pair output is read once instead of twice, which pays when the outputs do not stay in cache
-// between two passes (gather_forces picks it by their size).
-template <bool Torques>
-void gather_forces_parts_backward(const PairList& list, const PairState& st, ParticleStore& ps) {
   const std::int64_t* rs = list.row_start.data();
   const std::int32_t* pj = list.pair_j.data();
   const std::int64_t* ps0 = list.part_start.data();
@@ -367,7 +306,8 @@ void gather_forces_parts_backward(const PairList& list, const PairState& st, Par
           hz += c * qz[p];
         }
         // j < a: j's row is written; this part owns j exactly when j >= b0.
-        if (parts == 1 || pj[p] >= b0) second(p);
+        if constexpr (OnePass)
+          if (parts == 1 || pj[p] >= b0) second(p);
       }
       Fx[a] = gx;
       Fy[a] = gy;
@@ -376,6 +316,15 @@ void gather_forces_parts_backward(const PairList& list, const PairState& st, Par
         Tx[a] = hx;
         Ty[a] = hy;
         Tz[a] = hz;
+      }
+    }
+    if constexpr (!OnePass) {
+      for (std::int64_t k = fs[2 * t]; k < fs[2 * t + 1]; ++k) second(fg[k]);
+      if (parts == 1) {
+        for (std::int64_t p = rs[b0]; p < rs[b1]; ++p) second(p);
+      } else {
+        for (std::int64_t p = rs[b0]; p < rs[b1]; ++p)
+          if (pj[p] >= b0 && pj[p] < b1) second(p);
       }
     }
     for (std::int64_t k = fs[2 * t + 1]; k < fs[2 * t + 2]; ++k) second(fg[k]);
@@ -398,7 +347,7 @@ void gather_forces(const PairList& list, const PairState& st, ParticleStore& ps)
   const double bytes = static_cast<double>(list.size()) * (Torques ? 7 : 3) * sizeof(double);
   if (list.part_start.size() >= 2 && list.part_start.back() == ps.n) {
     if (list.backward && bytes > kGatherOnePassBytes)
-      gather_forces_parts_backward<Torques>(list, st, ps);
+      gather_forces_parts<Torques, true>(list, st, ps);
     else
       gather_forces_parts<Torques>(list, st, ps);
   } else

@@ -268,7 +268,7 @@ TEST(Gather, PartsMatchTransposedBitwise) {
       ASSERT_TRUE(s.list.backward);
       for (auto* a : {&s.ps.fx, &s.ps.fy, &s.ps.fz, &s.ps.tx, &s.ps.ty, &s.ps.tz})
         std::fill(a->begin(), a->end(), 1.0);  // stale values must all be overwritten
-      if (one_pass) gather_forces_parts_backward<true>(s.list, s.state, s.ps);
+      if (one_pass) gather_forces_parts<true, true>(s.list, s.state, s.ps);
       else gather_forces_parts<true>(s.list, s.state, s.ps);
       std::vector<double> got;
       for (auto* a : {&s.ps.fx, &s.ps.fy, &s.ps.fz, &s.ps.tx, &s.ps.ty, &s.ps.tz})
