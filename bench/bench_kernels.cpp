@@ -114,6 +114,9 @@ void BM_Gather(benchmark::State& st) {
     } else if (st.range(0) == 2) {
       if (torques) gather_forces_parts<true, true>(s.list, s.state, s.ps);
       else gather_forces_parts<false, true>(s.list, s.state, s.ps);
+    } else if (st.range(0) == 3) {
+      if (torques) detail::gather_parts<true, false, false>(s.list, s.state, s.ps);
+      else detail::gather_parts<false, false, false>(s.list, s.state, s.ps);
     } else {
       if (torques) gather_forces_transposed<true>(s.list, s.state, s.ps);
       else gather_forces_transposed<false>(s.list, s.state, s.ps);
@@ -122,11 +125,12 @@ void BM_Gather(benchmark::State& st) {
   }
   st.SetItemsProcessed(st.iterations() * s.ps.n);
   st.counters["pairs"] = static_cast<double>(s.list.size());
+  st.counters["contacts"] = static_cast<double>(count_contacts(s));
 }
-// Args: gather (0 partitioned, 1 transposed, 2 partitioned in one pass), PSR (0: 2, 1: 7.5),
-// spheres, torques.
+// Args: gather (0 partitioned, 1 transposed, 2 partitioned in one pass, 3 partitioned rows
+// without skipping the pairs apart), PSR (0: 2, 1: 7.5), spheres, torques.
 BENCHMARK(BM_Gather)
-    ->ArgsProduct({{0, 1, 2}, {0, 1}, {20000, 100000}, {0, 1}})
+    ->ArgsProduct({{0, 1, 2, 3}, {0, 1}, {20000, 100000}, {0, 1}})
     ->Unit(benchmark::kMillisecond);
 
 void BM_Integrate(benchmark::State& st) {

@@ -6,8 +6,10 @@
 // the contact points from step n-1 to n, so half-step and full-step quantities are never
 // mixed (the pitfall LAMMPS fixed with `synchronized_verlet`).
 #pragma once
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 
 #include "aligned.hpp"
 #include "contact_law.hpp"
@@ -39,7 +41,10 @@ struct PairState {
   // torque components changes no bit of any result.
   AlignedVector<double> qx, qy, qz;
   AlignedVector<double> ov;
-  AlignedVector<double> fn;             // elastic normal force (0: not touching), N
+  // Elastic normal force, N: >= 0 for a pair that touches; -0.0 (0, with the sign bit set)
+  // where the kernel found the pair apart and wrote zeros to all its outputs, which the gather
+  // may then skip. Only the kernels write -0.0; a zeroed state (+0) reads as touching.
+  AlignedVector<double> fn;
   AlignedVector<double> sx, sy, sz;     // tangential spring = tangential force on first, N
   void resize(std::int64_t npairs, bool tangential) {
     const std::size_t p = padded_size(static_cast<std::size_t>(npairs));
@@ -100,7 +105,8 @@ void pair_forces_range(std::int64_t p_begin, std::int64_t p_end, const PairList&
     const double rsum = r[i] + r[j];
     const double d2 = dx * dx + dy * dy + dz * dz;
     if (d2 >= rsum * rsum) {
-      fx[p] = fy[p] = fz[p] = fn_out[p] = 0.0;
+      fx[p] = fy[p] = fz[p] = 0.0;
+      fn_out[p] = -0.0;  // apart: every output zero
       if constexpr (Model::tangential) {
         qxo[p] = qyo[p] = qzo[p] = ovo[p] = 0.0;
         sx[p] = sy[p] = sz[p] = 0.0;
@@ -266,33 +272,54 @@ void gather_forces_transposed(const PairList& list, const PairState& st, Particl
 // written). The same operations in the same order, so the same bits; each pair output is read
 // once instead of twice, which pays when the outputs do not stay in cache between two passes
 // (gather_forces picks it by their size).
-template <bool Torques, bool OnePass = false>
-void gather_forces_parts(const PairList& list, const PairState& st, ParticleStore& ps) {
-  const std::int64_t* rs = list.row_start.data();
-  const std::int32_t* pj = list.pair_j.data();
-  const std::int64_t* ps0 = list.part_start.data();
-  const std::int64_t* fs = list.foreign_start.data();
-  const std::int32_t* fg = list.foreign.data();
-  const double *fx = st.fx.data(), *fy = st.fy.data(), *fz = st.fz.data();
-  const double *qx = st.qx.data(), *qy = st.qy.data(), *qz = st.qz.data(), *ov = st.ov.data();
-  const double* rad = ps.radius.data();
-  double *Fx = ps.fx.data(), *Fy = ps.fy.data(), *Fz = ps.fz.data();
-  double *Tx = ps.tx.data(), *Ty = ps.ty.data(), *Tz = ps.tz.data();
-  const std::int64_t parts = static_cast<std::int64_t>(list.part_start.size()) - 1;
-  parallel_for(parts, [=](std::int64_t t) {
-    const std::int64_t b0 = ps0[t], b1 = ps0[t + 1];
-    auto second = [&](std::int64_t p) {
-      const std::int32_t j = pj[p];
-      Fx[j] -= fx[p];
-      Fy[j] -= fy[p];
-      Fz[j] -= fz[p];
-      if constexpr (Torques) {
-        const double c = rad[j] - 0.5 * ov[p];  // the kernel's cj
-        Tx[j] += c * qx[p];
-        Ty[j] += c * qy[p];
-        Tz[j] += c * qz[p];
-      }
-    };
+namespace detail {
+// A pair the kernel found apart (fn = -0.0): all its outputs are zero.
+inline bool apart(const double* fn, std::int64_t p) { return std::signbit(fn[p]); }
+
+// Fewer touching pairs than particles: the pair-order walk of gather_parts beats the row loop,
+// whose cost is per row (bench-scene, docs/performance.md session 10). Counted on every 64th
+// pair: the choice changes no bit, only the time.
+inline bool sparse_part(const double* fn, std::int64_t p0, std::int64_t p1,
+                        std::int64_t particles) {
+  constexpr std::int64_t kStride = 64;
+  std::int64_t c = 0;
+  for (std::int64_t p = p0; p < p1; p += kStride) c += apart(fn, p) ? 0 : 1;
+  return c * kStride < particles;
+}
+
+// The arrays one part of the host gather reads and writes.
+struct GatherView {
+  const std::int64_t *rs, *fs;
+  const std::int32_t *pi, *pj, *fg;
+  const double *fn, *fx, *fy, *fz, *qx, *qy, *qz, *ov, *rad;
+  double *Fx, *Fy, *Fz, *Tx, *Ty, *Tz;
+  GatherView(const PairList& l, const PairState& st, ParticleStore& ps)
+      : rs(l.row_start.data()), fs(l.foreign_start.data()), pi(l.pair_i.data()),
+        pj(l.pair_j.data()), fg(l.foreign.data()), fn(st.fn.data()), fx(st.fx.data()),
+        fy(st.fy.data()), fz(st.fz.data()), qx(st.qx.data()), qy(st.qy.data()),
+        qz(st.qz.data()), ov(st.ov.data()), rad(ps.radius.data()), Fx(ps.fx.data()),
+        Fy(ps.fy.data()), Fz(ps.fz.data()), Tx(ps.tx.data()), Ty(ps.ty.data()),
+        Tz(ps.tz.data()) {}
+
+  // Pair p subtracted from (and its torque added to) its second member.
+  template <bool Torques>
+  void second(std::int64_t p) const {
+    const std::int32_t j = pj[p];
+    Fx[j] -= fx[p];
+    Fy[j] -= fy[p];
+    Fz[j] -= fz[p];
+    if constexpr (Torques) {
+      const double c = rad[j] - 0.5 * ov[p];  // the kernel's cj
+      Tx[j] += c * qx[p];
+      Ty[j] += c * qy[p];
+      Tz[j] += c * qz[p];
+    }
+  }
+
+  // Part t of `parts`, owning particles [b0, b1): each row summed in registers, written, then
+  // the second members (in the same sweep for OnePass).
+  template <bool Torques, bool OnePass>
+  void rows(std::int64_t t, std::int64_t parts, std::int64_t b0, std::int64_t b1) const {
     for (std::int64_t a = b0; a < b1; ++a) {
       double gx = 0, gy = 0, gz = 0, hx = 0, hy = 0, hz = 0;
       for (std::int64_t p = rs[a]; p < rs[a + 1]; ++p) {
@@ -307,7 +334,7 @@ void gather_forces_parts(const PairList& list, const PairState& st, ParticleStor
         }
         // j < a: j's row is written; this part owns j exactly when j >= b0.
         if constexpr (OnePass)
-          if (parts == 1 || pj[p] >= b0) second(p);
+          if (parts == 1 || pj[p] >= b0) second<Torques>(p);
       }
       Fx[a] = gx;
       Fy[a] = gy;
@@ -319,16 +346,83 @@ void gather_forces_parts(const PairList& list, const PairState& st, ParticleStor
       }
     }
     if constexpr (!OnePass) {
-      for (std::int64_t k = fs[2 * t]; k < fs[2 * t + 1]; ++k) second(fg[k]);
+      for (std::int64_t k = fs[2 * t]; k < fs[2 * t + 1]; ++k) second<Torques>(fg[k]);
       if (parts == 1) {
-        for (std::int64_t p = rs[b0]; p < rs[b1]; ++p) second(p);
+        for (std::int64_t p = rs[b0]; p < rs[b1]; ++p) second<Torques>(p);
       } else {
         for (std::int64_t p = rs[b0]; p < rs[b1]; ++p)
-          if (pj[p] >= b0 && pj[p] < b1) second(p);
+          if (pj[p] >= b0 && pj[p] < b1) second<Torques>(p);
       }
     }
-    for (std::int64_t k = fs[2 * t + 1]; k < fs[2 * t + 2]; ++k) second(fg[k]);
+    for (std::int64_t k = fs[2 * t + 1]; k < fs[2 * t + 2]; ++k) second<Torques>(fg[k]);
+  }
+
+  // The same part of a backward list with few touching pairs: its sums zeroed, then each
+  // touching pair in pair order added to its row's member and subtracted from its second
+  // member. A particle's row comes before every pair that has it as second member, so each sum
+  // gets the row pass's terms in their order, from +0, then the second pass's.
+  template <bool Torques>
+  void touching(std::int64_t t, std::int64_t parts, std::int64_t b0, std::int64_t b1) const {
+    for (double* a : {Fx, Fy, Fz}) std::fill(a + b0, a + b1, 0.0);
+    if constexpr (Torques)
+      for (double* a : {Tx, Ty, Tz}) std::fill(a + b0, a + b1, 0.0);
+    // The touching pairs of each chunk, listed without branches (a branch per pair is
+    // mispredicted wherever touching and apart pairs mix).
+    constexpr std::int64_t kChunk = 256;
+    std::int32_t live[kChunk];
+    for (std::int64_t q0 = rs[b0]; q0 < rs[b1]; q0 += kChunk) {
+      const std::int64_t q1 = std::min(q0 + kChunk, rs[b1]);
+      std::int64_t m = 0;
+      for (std::int64_t p = q0; p < q1; ++p) {
+        live[m] = static_cast<std::int32_t>(p - q0);
+        m += apart(fn, p) ? 0 : 1;
+      }
+      for (std::int64_t k = 0; k < m; ++k) {
+        const std::int64_t p = q0 + live[k];
+        const std::int32_t i = pi[p];
+        Fx[i] += fx[p];
+        Fy[i] += fy[p];
+        Fz[i] += fz[p];
+        if constexpr (Torques) {
+          const double c = rad[i] - 0.5 * ov[p];  // the kernel's ci
+          Tx[i] += c * qx[p];
+          Ty[i] += c * qy[p];
+          Tz[i] += c * qz[p];
+        }
+        if (parts == 1 || pj[p] >= b0) second<Torques>(p);
+      }
+    }
+    for (std::int64_t k = fs[2 * t + 1]; k < fs[2 * t + 2]; ++k)
+      if (!apart(fn, fg[k])) second<Torques>(fg[k]);
+  }
+};
+
+template <bool Torques, bool OnePass, bool Skip>
+void gather_parts(const PairList& list, const PairState& st, ParticleStore& ps) {
+  const GatherView v(list, st, ps);
+  const std::int64_t* ps0 = list.part_start.data();
+  const bool backward = list.backward && list.pair_i.size() == list.pair_j.size();
+  const std::int64_t parts = static_cast<std::int64_t>(list.part_start.size()) - 1;
+  parallel_for(parts, [=](std::int64_t t) {
+    const std::int64_t b0 = ps0[t], b1 = ps0[t + 1];
+    if (Skip && backward && sparse_part(v.fn, v.rs[b0], v.rs[b1], b1 - b0))
+      v.touching<Torques>(t, parts, b0, b1);
+    else
+      v.rows<Torques, OnePass>(t, parts, b0, b1);
   });
+}
+}  // namespace detail
+
+// Where a part holds fewer touching pairs than particles (a packing of rattling fines), the
+// pairs the kernel found apart are skipped, and every sum is still the same to the bit: a sum
+// that starts at +0 is never -0 (x - x is +0 when rounding to nearest), and adding or
+// subtracting a signed zero leaves any other value unchanged.
+template <bool Torques, bool OnePass = false>
+void gather_forces_parts(const PairList& list, const PairState& st, ParticleStore& ps) {
+  if (st.fn.size() >= static_cast<std::size_t>(list.size()))
+    detail::gather_parts<Torques, OnePass, true>(list, st, ps);
+  else
+    detail::gather_parts<Torques, OnePass, false>(list, st, ps);
 }
 
 // Pair outputs (bytes) above which the host gather reads them in one pass: at 20 000 spheres

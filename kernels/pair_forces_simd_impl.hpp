@@ -33,7 +33,7 @@ std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
   double *sx = st.sx.data(), *sy = st.sy.data(), *sz = st.sz.data();
   const MinImage box(domain);
   const B cn(mat.normal_prefactor()), ct(mat.tangential_prefactor()), mu(mat.friction);
-  const B zero(0.0), one(1.0), half(0.5), dtb(dt);
+  const B zero(0.0), one(1.0), half(0.5), dtb(dt), apart(-0.0);  // fn of a pair apart
   const B lx(box.lx), ly(box.ly), lz(box.lz);
 
   parallel_for(nb, [=](std::int64_t b) {
@@ -54,7 +54,7 @@ std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
     const auto touching = d2 < rsum * rsum;
     if (xsimd::none(touching)) {  // skin pairs only: zero outputs, springs reset
       zero.store_aligned(fx + p), zero.store_aligned(fy + p), zero.store_aligned(fz + p);
-      zero.store_aligned(fn_out + p);
+      apart.store_aligned(fn_out + p);
       if constexpr (Model::tangential)
         for (double* a : {qxo, qyo, qzo, ovo, sx, sy, sz}) zero.store_aligned(a + p);
       return;
@@ -132,7 +132,7 @@ std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
     xsimd::select(touching, Fx, zero).store_aligned(fx + p);
     xsimd::select(touching, Fy, zero).store_aligned(fy + p);
     xsimd::select(touching, Fz, zero).store_aligned(fz + p);
-    xsimd::select(touching, fe, zero).store_aligned(fn_out + p);
+    xsimd::select(touching, fe, apart).store_aligned(fn_out + p);
   });
   return nb * W;
 }

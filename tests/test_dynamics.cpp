@@ -248,6 +248,9 @@ TEST(Gather, PartsMatchTransposedBitwise) {
     build_gather_parts(l, 2);
     EXPECT_TRUE(l.backward);
   }
+  // As built, more pairs touch than there are spheres: the row loop. With the radii shrunk
+  // after the list is made, fewer: the parts walk the touching pairs only (detail::sparse_part).
+  for (bool sparse : {false, true})
   for (bool periodic : {false, true}) {
     Scene s = random_mixture(periodic, 7, ContactModel::MindlinSliding);
     s.material.friction = 0.3;
@@ -256,8 +259,12 @@ TEST(Gather, PartsMatchTransposedBitwise) {
     for (std::int64_t i = 0; i < s.ps.n; ++i)
       s.ps.wz[i] = 10.0 * (static_cast<double>(g() >> 11) * 0x1p-53 - 0.5);
     for (int k = 0; k < 20; ++k) s.step();  // springs loaded
+    if (sparse)
+      for (std::int64_t i = 0; i < s.ps.n; ++i) s.ps.radius[i] *= 0.85;
     pair_forces<MindlinSliding>(s.list, s.ps, s.domain, s.material, s.dt, s.state);
-    ASSERT_GT(count_contacts(s), 300);
+    ASSERT_GT(count_contacts(s), sparse ? 60 : 300);
+    EXPECT_EQ(detail::sparse_part(s.state.fn.data(), 0, s.list.size(), s.ps.n), sparse)
+        << count_contacts(s) << " contacts, " << s.list.size() << " pairs";
     gather_forces_transposed<true>(s.list, s.state, s.ps);
     std::vector<double> want;
     for (auto* a : {&s.ps.fx, &s.ps.fy, &s.ps.fz, &s.ps.tx, &s.ps.ty, &s.ps.tz})
@@ -275,7 +282,14 @@ TEST(Gather, PartsMatchTransposedBitwise) {
         got.insert(got.end(), a->begin(), a->begin() + s.ps.n);
       ASSERT_EQ(got.size(), want.size());
       EXPECT_EQ(std::memcmp(got.data(), want.data(), got.size() * sizeof(double)), 0)
-          << parts << " parts, periodic " << periodic << ", one pass " << one_pass;
+          << parts << " parts, periodic " << periodic << ", one pass " << one_pass
+          << ", sparse " << sparse;
+      // Every pair gathered, none skipped: the same bits.
+      detail::gather_parts<true, false, false>(s.list, s.state, s.ps);
+      std::vector<double> all;
+      for (auto* a : {&s.ps.fx, &s.ps.fy, &s.ps.fz, &s.ps.tx, &s.ps.ty, &s.ps.tz})
+        all.insert(all.end(), a->begin(), a->begin() + s.ps.n);
+      EXPECT_EQ(std::memcmp(all.data(), want.data(), all.size() * sizeof(double)), 0);
       EXPECT_EQ(s.list.part_start.size(), static_cast<std::size_t>(parts + 1));
       if (parts > 1) {
         EXPECT_GT(s.list.foreign.size(), 0u) << parts << " parts";
