@@ -144,9 +144,12 @@ Grids make_grids(std::int64_t n, const double* x, const double* y, const double*
 }
 
 // Neighbouring cell coordinates along one axis, without duplicates for small periodic grids.
-int neighbour_cells(int c, int nc, bool periodic, int out[3]) {
+// reach[0] / reach[2]: whether a partner can lie in the cell below / above (see
+// search_particle); a cell out of reach is left out, the others keep their order.
+int neighbour_cells(int c, int nc, bool periodic, const bool reach[3], int out[3]) {
   int k = 0;
   for (int o = -1; o <= 1; ++o) {
+    if (!reach[o + 1]) continue;
     int v = c + o;
     if (periodic) {
       v = ((v % nc) + nc) % nc;
@@ -169,7 +172,6 @@ void search_particle(std::int32_t p, const Grids& g, const double* x, const doub
   for (int m = 0; m <= lp; ++m) {
     const Level& L = g.levels[m];
     if (L.members.empty()) continue;
-    int cx[3], cy[3], cz[3];
     // A grid of 8 or more cells along an axis keeps the candidates of the cells next to p
     // within a quarter of the box unless they are across its boundary: min_image's shortcut
     // is then mostly taken; on coarser grids (the coarse level at size ratio 9) it is not.
@@ -179,9 +181,27 @@ void search_particle(std::int32_t p, const Grids& g, const double* x, const doub
       return quick[a] ? min_image(d, dom.length[a], dom.periodic[a])
                       : min_image_always(d, dom.length[a], dom.periodic[a]);
     };
-    int nx = neighbour_cells(cell_coord(x[p], L, 0, dom), L.nc[0], dom.periodic[0], cx);
-    int ny = neighbour_cells(cell_coord(y[p], L, 1, dom), L.nc[1], dom.periodic[1], cy);
-    int nz = neighbour_cells(cell_coord(z[p], L, 2, dom), L.nc[2], dom.periodic[2], cz);
+    // A partner is closer than rp + rmax + skin along each axis. When p's distance to a face of
+    // its cell is more than that, with a margin far above rounding (1e-6 cell), nothing in the
+    // cell beyond that face can be a partner: the cell is not scanned. The pairs found, and
+    // their order, are the same; a fine sphere then scans a few of a coarse grid's cells.
+    const double h = rp + L.rmax + skin;
+    int nb[3][3], cnt[3];
+    const double at[3] = {xp, yp, zp};
+    for (int a = 0; a < 3; ++a) {
+      const int c = cell_coord(at[a], L, a, dom);
+      // p's place in its cell, in cells from the lower face (periodic: of the image p is in;
+      // a clamped cell: beyond its faces, which only widens the reach).
+      const double u = (at[a] - L.origin[a]) * L.inv_cell[a];
+      const double t = dom.periodic[a] ? u - std::floor(u) : u - c;
+      const double reach_cells = h * L.inv_cell[a] + 1e-6;
+      const bool reach[3] = {!(t > reach_cells), true, !(1.0 - t > reach_cells)};
+      cnt[a] = neighbour_cells(c, L.nc[a], dom.periodic[a], reach, nb[a]);
+    }
+    int* cx = nb[0];
+    int* cy = nb[1];
+    int* cz = nb[2];
+    const int nx = cnt[0], ny = cnt[1], nz = cnt[2];
     for (int a = 0; a < nz; ++a)
       for (int b = 0; b < ny; ++b)
         for (int c = 0; c < nx; ++c) {
