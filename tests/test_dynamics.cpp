@@ -207,6 +207,48 @@ TEST(PairList, ReorderingDoesNotChangeResults) {
   }
 }
 
+// A rebuild (here with a reorder of the store) keeps every touching pair's tangential spring,
+// to the bit and with its sign for the new orientation, and starts every other pair at zero.
+TEST(PairList, RebuildKeepsEachTouchingPairsSpring) {
+  for (bool periodic : {false, true}) {
+    Scene s = random_mixture(periodic, 4, ContactModel::MindlinNoSlip);
+    s.dt = 1e-8;
+    s.reorder_every = 1;
+    for (std::int64_t i = 0; i < s.ps.n; ++i) s.ps.wz[i] = 20.0 * ((i % 5) - 2);
+    for (int k = 0; k < 30; ++k) s.step();
+    // Spring on the member of lower id, by (lower id, higher id).
+    std::map<std::pair<int, int>, std::array<double, 3>> want;
+    for (std::int64_t p = 0; p < s.list.size(); ++p) {
+      if (s.state.fn[p] <= 0.0) continue;
+      const int a = s.ps.id[s.list.pair_i[p]], b = s.ps.id[s.list.pair_j[p]];
+      const double sg = a < b ? 1.0 : -1.0;
+      want[{std::min(a, b), std::max(a, b)}] = {sg * s.state.sx[p], sg * s.state.sy[p],
+                                                sg * s.state.sz[p]};
+    }
+    ASSERT_GT(want.size(), 200u);
+    std::size_t nonzero = 0;
+    for (auto& [k, v] : want) nonzero += v[0] != 0.0 || v[1] != 0.0 || v[2] != 0.0;
+    ASSERT_GT(nonzero, want.size() / 2);
+    s.rebuild();
+    std::size_t found = 0;
+    for (std::int64_t p = 0; p < s.list.size(); ++p) {
+      const int a = s.ps.id[s.list.pair_i[p]], b = s.ps.id[s.list.pair_j[p]];
+      const auto it = want.find({std::min(a, b), std::max(a, b)});
+      const double sg = a < b ? 1.0 : -1.0;
+      const std::array<double, 3> got{sg * s.state.sx[p], sg * s.state.sy[p], sg * s.state.sz[p]};
+      if (it == want.end()) {
+        EXPECT_EQ(got, (std::array<double, 3>{0.0, 0.0, 0.0})) << a << "-" << b;
+        EXPECT_EQ(s.state.fn[p], 0.0);
+      } else {
+        ++found;
+        EXPECT_EQ(got, it->second) << a << "-" << b;
+        EXPECT_EQ(s.state.fn[p], 1.0);
+      }
+    }
+    EXPECT_EQ(found, want.size()) << "periodic " << periodic;
+  }
+}
+
 TEST(Determinism, OneAndTwoThreadsBitwiseIdentical) {
   auto run = [](int threads) {
     omp_set_num_threads(threads);
