@@ -174,12 +174,14 @@ void search_particle(std::int32_t p, const Grids& g, const double* x, const doub
     if (L.members.empty()) continue;
     // A grid of 8 or more cells along an axis keeps the candidates of the cells next to p
     // within a quarter of the box unless they are across its boundary: min_image's shortcut
-    // is then mostly taken; on coarser grids (the coarse level at size ratio 9) it is not.
-    bool quick[3];
-    for (int a = 0; a < 3; ++a) quick[a] = L.nc[a] >= 8;
-    auto image = [&](double d, int a) {
-      return quick[a] ? min_image(d, dom.length[a], dom.periodic[a])
-                      : min_image_always(d, dom.length[a], dom.periodic[a]);
+    // is then mostly taken; on coarser grids (the coarse level at size ratio 9) it is not, and
+    // selects replace its division.
+    bool quick[3], per[3];
+    double len[3];
+    for (int a = 0; a < 3; ++a)
+      quick[a] = L.nc[a] >= 8, per[a] = dom.periodic[a], len[a] = dom.length[a];
+    auto image = [quick, per, len](double d, int a) {
+      return quick[a] ? min_image(d, len[a], per[a]) : min_image_for_test(d, len[a], per[a]);
     };
     // A partner is closer than rp + rmax + skin along each axis. When p's distance to a face of
     // its cell is more than that, with a margin far above rounding (1e-6 cell), nothing in the
@@ -202,20 +204,35 @@ void search_particle(std::int32_t p, const Grids& g, const double* x, const doub
     int* cy = nb[1];
     int* cz = nb[2];
     const int nx = cnt[0], ny = cnt[1], nz = cnt[2];
+    // In locals: emit writes memory, which could otherwise alias what the loop reads.
+    const std::int32_t* mem = L.members.data();
+    const double *mx = L.mx.data(), *my = L.my.data(), *mz = L.mz.data(), *mr = L.mr.data();
+    const std::int32_t skip_upto = m == lp ? p : -1;  // same level: partners of higher index
+    const auto scan = [&, image](std::int64_t k0, std::int64_t k1) {
+      for (std::int64_t k = k0; k < k1; ++k) {
+        const std::int32_t q = mem[k];
+        const double dx = image(mx[k] - xp, 0);
+        const double dy = image(my[k] - yp, 1);
+        const double dz = image(mz[k] - zp, 2);
+        const double cut = rp + mr[k] + skin;
+        // One branch, rarely taken: the index test alone would be mispredicted half the time.
+        if ((q > skip_upto) & (dx * dx + dy * dy + dz * dz < cut * cut)) emit(q);
+      }
+    };
+    // Cells in a row along x are adjacent in `members`: when the row's cells are consecutive
+    // (not wrapped), one scan covers them, in the same order as cell by cell.
+    bool consecutive = true;
+    for (int c = 1; c < nx; ++c) consecutive &= cx[c] == cx[c - 1] + 1;
+    const std::int64_t* cs = L.cell_start.data();
     for (int a = 0; a < nz; ++a)
-      for (int b = 0; b < ny; ++b)
-        for (int c = 0; c < nx; ++c) {
-          std::int64_t cell = (static_cast<std::int64_t>(cz[a]) * L.nc[1] + cy[b]) * L.nc[0] + cx[c];
-          for (std::int64_t k = L.cell_start[cell]; k < L.cell_start[cell + 1]; ++k) {
-            std::int32_t q = L.members[k];
-            if (m == lp && q <= p) continue;
-            double dx = image(L.mx[k] - xp, 0);
-            double dy = image(L.my[k] - yp, 1);
-            double dz = image(L.mz[k] - zp, 2);
-            double cut = rp + L.mr[k] + skin;
-            if (dx * dx + dy * dy + dz * dz < cut * cut) emit(q);
-          }
+      for (int b = 0; b < ny; ++b) {
+        const std::int64_t row = (static_cast<std::int64_t>(cz[a]) * L.nc[1] + cy[b]) * L.nc[0];
+        if (consecutive) {
+          scan(cs[row + cx[0]], cs[row + cx[nx - 1] + 1]);
+        } else {
+          for (int c = 0; c < nx; ++c) scan(cs[row + cx[c]], cs[row + cx[c] + 1]);
         }
+      }
   }
 }
 

@@ -95,11 +95,15 @@ inline double min_image(double d, double length, bool periodic) {
   return d - length * std::floor(d / length + 0.5);
 }
 
-// min_image without the test, for loops where |d| > length / 4 is common (the test would be
-// mispredicted): the same value.
-inline double min_image_always(double d, double length, bool periodic) {
+// For a distance test against a cut-off c <= length / 2 (the pair-list search, where
+// L >= 2 (2 r_max + skin)): min_image with selects instead of a division for |d| < length.
+// The result differs from min_image's only where d is within rounding of +-length / 2, where
+// both images are length / 2 away and no test against c can tell them apart.
+inline double min_image_for_test(double d, double length, bool periodic) {
   if (!periodic) return d;
-  return d - length * std::floor(d / length + 0.5);
+  if (std::fabs(d) >= length) return d - length * std::floor(d / length + 0.5);
+  const double h = 0.5 * length;
+  return d > h ? d - length : (d < -h ? d + length : d);
 }
 
 }  // namespace tamp

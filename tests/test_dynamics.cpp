@@ -182,6 +182,30 @@ TEST_P(PairListVsBrute, SamePairsAtBuildAndAfterMoves) {
 INSTANTIATE_TEST_SUITE_P(Boundaries, PairListVsBrute,
                          ::testing::Combine(::testing::Bool(), ::testing::Bool()));
 
+// The search's image without a division: min_image's value to the bit except within rounding
+// of +-L/2, where both images are L/2 away.
+TEST(PairList, MinImageForTestMatchesMinImage) {
+  std::mt19937_64 g(5);
+  const double L = 0.0571;
+  std::size_t near_half = 0;
+  for (int k = 0; k < 200000; ++k) {
+    const double u = static_cast<double>(g() >> 11) * 0x1p-53;
+    const double d = (k % 2 ? 3.0 : 1.0) * L * (2.0 * u - 1.0);  // |d| < L, then < 3 L
+    const double want = min_image(d, L, true), got = min_image_for_test(d, L, true);
+    if (std::fabs(std::fabs(d) - 0.5 * L) > 1e-12 * L) {
+      ASSERT_EQ(std::memcmp(&want, &got, sizeof want), 0) << d;
+    } else {
+      ++near_half;
+      EXPECT_NEAR(std::fabs(got), 0.5 * L, 1e-12 * L);
+    }
+    EXPECT_EQ(min_image_for_test(d, L, false), d);
+  }
+  // Exactly half a box: either image.
+  EXPECT_EQ(std::fabs(min_image_for_test(0.5 * L, L, true)), 0.5 * L);
+  EXPECT_EQ(std::fabs(min_image_for_test(-0.5 * L, L, true)), 0.5 * L);
+  EXPECT_LT(near_half, 10u);
+}
+
 TEST(PairList, ReorderingDoesNotChangeResults) {
   auto run = [](int reorder_every) {
     Scene s = random_mixture(true, 5, ContactModel::MindlinNoSlip);
