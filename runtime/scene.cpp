@@ -240,6 +240,7 @@ void Scene::rebuild() {
   x0_ = ps.x;
   y0_ = ps.y;
   z0_ = ps.z;
+  near_shift_ = near_on_ ? 0.0 : -1.0;  // xn is x0 now
   walls0_ = walls;
   length0_ = domain.length;
   rmax_ = -1.0;  // radii may have changed; recomputed when first needed
@@ -266,16 +267,27 @@ void Scene::set_near_reference() {
   xn_ = ps.x, yn_ = ps.y, zn_ = ps.z;
   lengthn_ = domain.length;
   last_near_step_ = step_count;
+  near_shift_ = x0_.size() == xn_.size()
+                    ? std::sqrt(max_squared_displacement(ps, x0_.data(), y0_.data(), z0_.data()))
+                    : -1.0;
 }
 
 int Scene::lists_due() const {
   // The common case in one pass over the positions: a near list, walls or a fixed cell.
   if (near_on_ && built_ && x0_.size() == ps.x.size() && xn_.size() == ps.x.size() &&
       domain.length == length0_ && domain.length == lengthn_) {
+    const double half = 0.5 * skin;
     double d0 = 0.0, d1 = 0.0;
+    // The bound |x - xn| + max |xn - x0| under skin / 2, with a margin far above rounding,
+    // decides as the exact test would, reading two reference arrays fewer.
+    if (near_shift_ >= 0.0 && wall_shift() <= half) {
+      d1 = max_squared_displacement(ps, xn_.data(), yn_.data(), zn_.data());
+      if (std::sqrt(d1) + near_shift_ < half * (1.0 - 1e-9))
+        return std::sqrt(d1) > 0.5 * near_skin || near_quiet() ? 1 : 0;
+    }
     max_squared_displacements(ps, x0_.data(), y0_.data(), z0_.data(), xn_.data(), yn_.data(),
                               zn_.data(), d0, d1);
-    if (std::max(std::sqrt(d0), wall_shift()) > 0.5 * skin) return 2;
+    if (std::max(std::sqrt(d0), wall_shift()) > half) return 2;
     return std::sqrt(d1) > 0.5 * near_skin || near_quiet() ? 1 : 0;
   }
   if (rebuild_due()) return 2;
@@ -456,6 +468,7 @@ void Scene::io(StateIO& a) {
   a("x0", x0_);
   a("y0", y0_);
   a("z0", z0_);
+  if (!a.saving()) near_shift_ = -1.0;  // unknown until the next refresh: the exact test
   a("walls0.position", walls0_.position);
   a("walls0.velocity", walls0_.velocity);
   a("built", built_);

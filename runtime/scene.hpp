@@ -115,6 +115,9 @@ struct Scene {
   PairList outer_;                    // the Verlet list when the near list is on
   AlignedVector<double> xn_, yn_, zn_;  // positions at the last near refresh
   std::array<double, 3> lengthn_{};
+  // max |xn - x0|, m (-1: unknown): |x - x0| <= |x - xn| + this, so while that bound stays
+  // under skin / 2 the rebuild test need not read x0 (lists_due).
+  double near_shift_ = -1.0;
   std::int64_t last_near_step_ = 0;
   bool near_on_ = false;              // list is a near list of outer_
   void refresh_near();
