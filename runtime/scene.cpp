@@ -35,7 +35,7 @@ std::uint64_t pair_key(std::int32_t a, std::int32_t b) {
 }
 
 // Tangential history of the touching pairs, keyed by the user's particle ids so it survives
-// reordering and list changes, sorted by key.
+// reordering and list changes, in pair order.
 std::vector<History> collect_history(const Scene& s) {
   std::vector<History> hist;
   const ParticleStore& ps = s.ps;
@@ -46,13 +46,13 @@ std::vector<History> collect_history(const Scene& s) {
     hist.push_back({pair_key(ps.id[i], ps.id[j]),
                     {sign * s.state.sx[p], sign * s.state.sy[p], sign * s.state.sz[p]}});
   }
-  std::sort(hist.begin(), hist.end(),
-            [](const History& a, const History& b) { return a.key < b.key; });
   return hist;
 }
 
 // Puts collected history back on the pairs of the (new) list; the others start at zero.
-void restore_history_by_search(const std::vector<History>& hist, Scene& s) {
+void restore_history_by_search(std::vector<History> hist, Scene& s) {
+  std::sort(hist.begin(), hist.end(),
+            [](const History& a, const History& b) { return a.key < b.key; });
   const ParticleStore& ps = s.ps;
   for (std::int64_t p = 0; p < s.list.size() && !hist.empty(); ++p) {
     const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
@@ -260,6 +260,9 @@ void Scene::refresh_near() {
   state.resize(list.size(), state_tangential_);
   restore_history(hist, *this);
   set_near_reference();
+  near_shift_ = x0_.size() == xn_.size()
+                    ? std::sqrt(max_squared_displacement(ps, x0_.data(), y0_.data(), z0_.data()))
+                    : -1.0;
   ++near_refreshes;
 }
 
@@ -267,9 +270,6 @@ void Scene::set_near_reference() {
   xn_ = ps.x, yn_ = ps.y, zn_ = ps.z;
   lengthn_ = domain.length;
   last_near_step_ = step_count;
-  near_shift_ = x0_.size() == xn_.size()
-                    ? std::sqrt(max_squared_displacement(ps, x0_.data(), y0_.data(), z0_.data()))
-                    : -1.0;
 }
 
 int Scene::lists_due() const {
@@ -279,14 +279,16 @@ int Scene::lists_due() const {
     const double half = 0.5 * skin;
     double d0 = 0.0, d1 = 0.0;
     // The bound |x - xn| + max |xn - x0| under skin / 2, with a margin far above rounding,
-    // decides as the exact test would, reading two reference arrays fewer.
+    // decides as the exact test would, reading two reference arrays fewer; when it does not
+    // settle it, the exact displacement from x0 does.
     if (near_shift_ >= 0.0 && wall_shift() <= half) {
       d1 = max_squared_displacement(ps, xn_.data(), yn_.data(), zn_.data());
-      if (std::sqrt(d1) + near_shift_ < half * (1.0 - 1e-9))
-        return std::sqrt(d1) > 0.5 * near_skin || near_quiet() ? 1 : 0;
+      if (std::sqrt(d1) + near_shift_ >= half * (1.0 - 1e-9))
+        d0 = max_squared_displacement(ps, x0_.data(), y0_.data(), z0_.data());
+    } else {
+      max_squared_displacements(ps, x0_.data(), y0_.data(), z0_.data(), xn_.data(), yn_.data(),
+                                zn_.data(), d0, d1);
     }
-    max_squared_displacements(ps, x0_.data(), y0_.data(), z0_.data(), xn_.data(), yn_.data(),
-                              zn_.data(), d0, d1);
     if (std::max(std::sqrt(d0), wall_shift()) > half) return 2;
     return std::sqrt(d1) > 0.5 * near_skin || near_quiet() ? 1 : 0;
   }
