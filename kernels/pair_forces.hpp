@@ -37,7 +37,8 @@ struct PairState {
   // n x (tangential force on the first member), N, and the overlap, m: the gather turns them
   // into the torques (r_i - overlap / 2) q on the first member and (r_j - overlap / 2) q on the
   // second, the very products the kernel would form, so storing 4 doubles instead of the 6
-  // torque components changes no bit of any result.
+  // torque components changes no bit of any result. Read by the gathers only: after the fused
+  // kernel (pair_forces_gathered) they hold just the pairs gathered across a part boundary.
   AlignedVector<double> qx, qy, qz;
   AlignedVector<double> ov;
   // Elastic normal force, N: >= 0 for a pair that touches; -0.0 (0, with the sign bit set)
@@ -277,12 +278,14 @@ inline bool apart(const double* fn, std::int64_t p) { return std::signbit(fn[p])
 
 // Fewer touching pairs than particles: the pair-order walk of gather_parts beats the row loop,
 // whose cost is per row (bench-scene, docs/performance.md session 10). Counted on every 64th
-// pair: the choice changes no bit, only the time.
+// pair: the choice changes no bit, only the time. Counted as fn > 0, so that a state just
+// rebuilt (+0 for pairs not known to touch, 1 for kept springs) predicts the next step's
+// count (pair_forces_gathered decides before its kernel runs).
 inline bool sparse_part(const double* fn, std::int64_t p0, std::int64_t p1,
                         std::int64_t particles) {
   constexpr std::int64_t kStride = 64;
   std::int64_t c = 0;
-  for (std::int64_t p = p0; p < p1; p += kStride) c += apart(fn, p) ? 0 : 1;
+  for (std::int64_t p = p0; p < p1; p += kStride) c += fn[p] > 0.0 ? 1 : 0;
   return c * kStride < particles;
 }
 
@@ -300,19 +303,26 @@ struct GatherView {
         Fy(ps.fy.data()), Fz(ps.fz.data()), Tx(ps.tx.data()), Ty(ps.ty.data()),
         Tz(ps.tz.data()) {}
 
-  // Pair p subtracted from (and its torque added to) its second member.
+  // A pair's outputs subtracted from (and its torque added to) its second member j.
+  template <bool Torques>
+  void second(std::int32_t j, double fxp, double fyp, double fzp, double qxp, double qyp,
+              double qzp, double ovp) const {
+    Fx[j] -= fxp;
+    Fy[j] -= fyp;
+    Fz[j] -= fzp;
+    if constexpr (Torques) {
+      const double c = rad[j] - 0.5 * ovp;  // the kernel's cj
+      Tx[j] += c * qxp;
+      Ty[j] += c * qyp;
+      Tz[j] += c * qzp;
+    }
+  }
   template <bool Torques>
   void second(std::int64_t p) const {
-    const std::int32_t j = pj[p];
-    Fx[j] -= fx[p];
-    Fy[j] -= fy[p];
-    Fz[j] -= fz[p];
-    if constexpr (Torques) {
-      const double c = rad[j] - 0.5 * ov[p];  // the kernel's cj
-      Tx[j] += c * qx[p];
-      Ty[j] += c * qy[p];
-      Tz[j] += c * qz[p];
-    }
+    if constexpr (Torques)
+      second<true>(pj[p], fx[p], fy[p], fz[p], qx[p], qy[p], qz[p], ov[p]);
+    else
+      second<false>(pj[p], fx[p], fy[p], fz[p], 0, 0, 0, 0);
   }
 
   // Part t of `parts`, owning particles [b0, b1): each row summed in registers, written, then
@@ -362,6 +372,12 @@ struct GatherView {
   // gets the row pass's terms in their order, from +0, then the second pass's.
   template <bool Torques>
   void touching(std::int64_t t, std::int64_t parts, std::int64_t b0, std::int64_t b1) const {
+    touching_rows<Torques>(parts, b0, b1);
+    touching_foreign<Torques>(t);
+  }
+  // Its rows' touching pairs (the part's own pairs only).
+  template <bool Torques>
+  void touching_rows(std::int64_t parts, std::int64_t b0, std::int64_t b1) const {
     for (double* a : {Fx, Fy, Fz}) std::fill(a + b0, a + b1, 0.0);
     if constexpr (Torques)
       for (double* a : {Tx, Ty, Tz}) std::fill(a + b0, a + b1, 0.0);
@@ -391,8 +407,81 @@ struct GatherView {
         if (parts == 1 || pj[p] >= b0) second<Torques>(p);
       }
     }
+  }
+  // The touching pairs of later parts whose second member part t owns, in pair order.
+  template <bool Torques>
+  void touching_foreign(std::int64_t t) const {
     for (std::int64_t k = fs[2 * t + 1]; k < fs[2 * t + 2]; ++k)
       if (!apart(fn, fg[k])) second<Torques>(fg[k]);
+  }
+};
+
+// The rows of one part summed as the fused kernel (pair_forces_gathered) produces their
+// outputs, a stretch of pairs at a time: the one-pass gather's operations in its order, so the
+// same bits, with a row's running sums kept across stretches. The torque factors of a stretch
+// are read at index p - qoff of q (the kernel's chunk buffer, or the pair state itself).
+template <bool Torques>
+struct RowWalk {
+  GatherView v;
+  std::int64_t a, b0, b1, parts;  // a: the row being summed
+  double g[6] = {0, 0, 0, 0, 0, 0};  // its running force and torque sums
+  RowWalk(const GatherView& view, std::int64_t first, std::int64_t last, std::int64_t n_parts)
+      : v(view), a(first), b0(first), b1(last), parts(n_parts) {}
+
+  // Pairs [p0, p1), the next of this part's pairs. A pair whose second member belongs to an
+  // earlier part is left to that part's pass over its foreign pairs; where its torque factors
+  // are only in q, they are copied to `keep` (the pair state's arrays) for that pass.
+  // Everything in locals: stores through the double pointers could alias members, which the
+  // compiler would then reload after each store.
+  void pairs(std::int64_t p0, std::int64_t p1, const double* const* q, std::int64_t qoff,
+             double* const* keep) {
+    const GatherView u = v;
+    const double *qx = q[0], *qy = q[1], *qz = q[2], *ov = q[3];
+    double* const kx = keep ? keep[0] : nullptr;
+    double *const ky = keep ? keep[1] : nullptr, *const kz = keep ? keep[2] : nullptr,
+                  *const ko = keep ? keep[3] : nullptr;
+    const std::int64_t lo = parts == 1 ? 0 : b0, last = b1;
+    std::int64_t r = a;
+    double gx = g[0], gy = g[1], gz = g[2], hx = g[3], hy = g[4], hz = g[5];
+    std::int64_t p = p0;
+    while (r < last) {
+      const std::int64_t end = u.rs[r + 1], e = std::min(end, p1);
+      const double rad = u.rad[r];
+      for (; p < e; ++p) {
+        const double fxp = u.fx[p], fyp = u.fy[p], fzp = u.fz[p];
+        gx += fxp;
+        gy += fyp;
+        gz += fzp;
+        double qxp = 0, qyp = 0, qzp = 0, ovp = 0;
+        if constexpr (Torques) {
+          const std::int64_t k = p - qoff;
+          qxp = qx[k], qyp = qy[k], qzp = qz[k], ovp = ov[k];
+          const double c = rad - 0.5 * ovp;  // the kernel's ci, to the bit
+          hx += c * qxp;
+          hy += c * qyp;
+          hz += c * qzp;
+        }
+        const std::int32_t j = u.pj[p];
+        if (j >= lo) {
+          u.second<Torques>(j, fxp, fyp, fzp, qxp, qyp, qzp, ovp);
+        } else if constexpr (Torques) {
+          if (kx) kx[p] = qxp, ky[p] = qyp, kz[p] = qzp, ko[p] = ovp;
+        }
+      }
+      if (e < end) break;  // the row goes on in the next stretch
+      u.Fx[r] = gx, u.Fy[r] = gy, u.Fz[r] = gz;
+      if constexpr (Torques) u.Tx[r] = hx, u.Ty[r] = hy, u.Tz[r] = hz;
+      gx = gy = gz = hx = hy = hz = 0;
+      ++r;
+    }
+    a = r;
+    g[0] = gx, g[1] = gy, g[2] = gz, g[3] = hx, g[4] = hy, g[5] = hz;
+  }
+  // Rows past the last pair (none of their own).
+  void finish() {
+    const double zero[4] = {0, 0, 0, 0};
+    const double* const q[4] = {zero, zero, zero, zero};
+    pairs(v.rs[b1], v.rs[b1], q, 0, nullptr);
   }
 };
 

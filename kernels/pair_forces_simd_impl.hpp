@@ -15,29 +15,36 @@ inline B make_batch(F&& f, std::index_sequence<L...>) {
   return B{f(L)...};
 }
 
+// One block of W pairs starting at p (a multiple of W): the kernel's arithmetic, with the
+// torque factors and overlaps stored at index p - qoff of q[0..3] (the pair state's own arrays
+// with qoff = 0, or the fused gather's chunk buffer).
 template <class Arch, class Model>
-std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
-                                const Domain& domain, const HertzMaterial& mat, double dt,
-                                PairState& st) {
+struct BlockKernel {
   using B = xsimd::batch<double, Arch>;
-  constexpr std::int64_t W = static_cast<std::int64_t>(B::size);
+  static constexpr std::int64_t W = static_cast<std::int64_t>(B::size);
   using Lanes = std::make_index_sequence<B::size>;
-  const std::int64_t np = list.size(), nb = np / W;
-  const std::int32_t* pi = list.pair_i.data();
-  const std::int32_t* pj = list.pair_j.data();
-  const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data(), *r = ps.radius.data();
-  const double *vx = ps.vx.data(), *vy = ps.vy.data(), *vz = ps.vz.data();
-  const double *wx = ps.wx.data(), *wy = ps.wy.data(), *wz = ps.wz.data();
-  double *fx = st.fx.data(), *fy = st.fy.data(), *fz = st.fz.data(), *fn_out = st.fn.data();
-  double *qxo = st.qx.data(), *qyo = st.qy.data(), *qzo = st.qz.data(), *ovo = st.ov.data();
-  double *sx = st.sx.data(), *sy = st.sy.data(), *sz = st.sz.data();
-  const MinImage box(domain);
-  const B cn(mat.normal_prefactor()), ct(mat.tangential_prefactor()), mu(mat.friction);
-  const B zero(0.0), one(1.0), half(0.5), dtb(dt), apart(-0.0);  // fn of a pair apart
-  const B lx(box.lx), ly(box.ly), lz(box.lz);
+  const std::int32_t *pi, *pj;
+  const double *x, *y, *z, *r, *vx, *vy, *vz, *wx, *wy, *wz;
+  double *fx, *fy, *fz, *fn_out, *sx, *sy, *sz;
+  MinImage box;
+  double cn_, ct_, mu_, dt_;
 
-  parallel_for(nb, [=](std::int64_t b) {
-    const std::int64_t p = b * W;
+  BlockKernel(const PairList& list, const ParticleStore& ps, const Domain& domain,
+              const HertzMaterial& mat, double dt, PairState& st)
+      : pi(list.pair_i.data()), pj(list.pair_j.data()), x(ps.x.data()), y(ps.y.data()),
+        z(ps.z.data()), r(ps.radius.data()), vx(ps.vx.data()), vy(ps.vy.data()),
+        vz(ps.vz.data()), wx(ps.wx.data()), wy(ps.wy.data()), wz(ps.wz.data()),
+        fx(st.fx.data()), fy(st.fy.data()), fz(st.fz.data()), fn_out(st.fn.data()),
+        sx(st.sx.data()), sy(st.sy.data()), sz(st.sz.data()), box(domain),
+        cn_(mat.normal_prefactor()), ct_(mat.tangential_prefactor()), mu_(mat.friction),
+        dt_(dt) {}
+
+  [[gnu::always_inline]] void operator()(std::int64_t p, double* qxo, double* qyo, double* qzo, double* ovo,
+                  std::int64_t qoff) const {
+    const B cn(cn_), ct(ct_), mu(mu_);
+    const B zero(0.0), one(1.0), half(0.5), dtb(dt_), apart(-0.0);  // fn of a pair apart
+    const B lx(box.lx), ly(box.ly), lz(box.lz);
+    const std::int64_t pq = p - qoff;
     const std::int32_t* I = pi + p;
     const std::int32_t* J = pj + p;
     // Relative position, min image exactly as min_image() does it.
@@ -55,8 +62,10 @@ std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
     if (xsimd::none(touching)) {  // skin pairs only: zero outputs, springs reset
       zero.store_aligned(fx + p), zero.store_aligned(fy + p), zero.store_aligned(fz + p);
       apart.store_aligned(fn_out + p);
-      if constexpr (Model::tangential)
-        for (double* a : {qxo, qyo, qzo, ovo, sx, sy, sz}) zero.store_aligned(a + p);
+      if constexpr (Model::tangential) {
+        for (double* a : {sx, sy, sz}) zero.store_aligned(a + p);
+        for (double* a : {qxo, qyo, qzo, ovo}) zero.store_aligned(a + pq);
+      }
       return;
     }
     // Lanes not touching compute garbage (sqrt of a negative overlap): masked at the stores.
@@ -124,22 +133,52 @@ std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
       Fy = Fy + s_y;
       Fz = Fz + s_z;
       const B qx = ny * s_z - nz * s_y, qy = nz * s_x - nx * s_z, qz = nx * s_y - ny * s_x;
-      xsimd::select(touching, qx, zero).store_aligned(qxo + p);
-      xsimd::select(touching, qy, zero).store_aligned(qyo + p);
-      xsimd::select(touching, qz, zero).store_aligned(qzo + p);
-      xsimd::select(touching, overlap, zero).store_aligned(ovo + p);
+      xsimd::select(touching, qx, zero).store_aligned(qxo + pq);
+      xsimd::select(touching, qy, zero).store_aligned(qyo + pq);
+      xsimd::select(touching, qz, zero).store_aligned(qzo + pq);
+      xsimd::select(touching, overlap, zero).store_aligned(ovo + pq);
     }
     xsimd::select(touching, Fx, zero).store_aligned(fx + p);
     xsimd::select(touching, Fy, zero).store_aligned(fy + p);
     xsimd::select(touching, Fz, zero).store_aligned(fz + p);
     xsimd::select(touching, fe, apart).store_aligned(fn_out + p);
-  });
-  return nb * W;
+  }
+};
+
+template <class Arch, class Model>
+std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
+                                const Domain& domain, const HertzMaterial& mat, double dt,
+                                PairState& st) {
+  using K = BlockKernel<Arch, Model>;
+  const K k(list, ps, domain, mat, dt, st);
+  const std::int64_t nb = list.size() / K::W;
+  double *qx = st.qx.data(), *qy = st.qy.data(), *qz = st.qz.data(), *ov = st.ov.data();
+  parallel_for(nb, [=](std::int64_t b) { k(b * K::W, qx, qy, qz, ov, 0); });
+  return nb * K::W;
+}
+
+// Blocks [s0, s1) (multiples of W) on the calling thread, torque factors to q[k][p - qoff].
+template <class Arch, class Model>
+void pair_forces_blocks_range(const PairList& list, const ParticleStore& ps,
+                              const Domain& domain, const HertzMaterial& mat, double dt,
+                              PairState& st, std::int64_t s0, std::int64_t s1,
+                              double* const* q, std::int64_t qoff) {
+  using K = BlockKernel<Arch, Model>;
+  const K k(list, ps, domain, mat, dt, st);
+  for (std::int64_t p = s0; p < s1; p += K::W) k(p, q[0], q[1], q[2], q[3], qoff);
 }
 
 }  // namespace tamp::simd_detail
 
-// Explicit instantiations for one architecture, in that architecture's translation unit.
+// Explicit instantiations for one architecture, in that architecture's translation unit:
+// fn_name (whole list), fn_name##_range (blocks of one fused-gather chunk) and fn_name##_lanes.
+#define TAMP_SIMD_INSTANTIATE_MODEL(Arch, fn_name, Model)                                     \
+  template std::int64_t fn_name<Model>(const PairList&, const ParticleStore&, const Domain&, \
+                                       const HertzMaterial&, double, PairState&);            \
+  template void fn_name##_range<Model>(const PairList&, const ParticleStore&, const Domain&, \
+                                       const HertzMaterial&, double, PairState&,             \
+                                       std::int64_t, std::int64_t, double* const*,           \
+                                       std::int64_t);
 #define TAMP_SIMD_INSTANTIATE(Arch, fn_name)                                                   \
   namespace tamp::simd_detail {                                                               \
   template <class Model>                                                                      \
@@ -147,13 +186,14 @@ std::int64_t pair_forces_blocks(const PairList& list, const ParticleStore& ps,
                        const HertzMaterial& m, double dt, PairState& st) {                    \
     return pair_forces_blocks<Arch, Model>(l, ps, d, m, dt, st);                              \
   }                                                                                           \
-  template std::int64_t fn_name<Frictionless>(const PairList&, const ParticleStore&,          \
-                                              const Domain&, const HertzMaterial&, double,    \
-                                              PairState&);                                    \
-  template std::int64_t fn_name<MindlinSliding>(const PairList&, const ParticleStore&,        \
-                                                const Domain&, const HertzMaterial&, double,  \
-                                                PairState&);                                  \
-  template std::int64_t fn_name<MindlinNoSlip>(const PairList&, const ParticleStore&,         \
-                                               const Domain&, const HertzMaterial&, double,   \
-                                               PairState&);                                   \
+  template <class Model>                                                                      \
+  void fn_name##_range(const PairList& l, const ParticleStore& ps, const Domain& d,           \
+                       const HertzMaterial& m, double dt, PairState& st, std::int64_t s0,     \
+                       std::int64_t s1, double* const* q, std::int64_t qoff) {                \
+    pair_forces_blocks_range<Arch, Model>(l, ps, d, m, dt, st, s0, s1, q, qoff);              \
+  }                                                                                           \
+  std::int64_t fn_name##_lanes() { return static_cast<std::int64_t>(xsimd::batch<double, Arch>::size); } \
+  TAMP_SIMD_INSTANTIATE_MODEL(Arch, fn_name, Frictionless)                                    \
+  TAMP_SIMD_INSTANTIATE_MODEL(Arch, fn_name, MindlinSliding)                                  \
+  TAMP_SIMD_INSTANTIATE_MODEL(Arch, fn_name, MindlinNoSlip)                                   \
   }

@@ -77,6 +77,30 @@ void parallel_for(std::int64_t n, const F& f) {
   for (std::int64_t i = 0; i < n; ++i) g(i);
 }
 
+// f(i) for every i in [0, n), then g(i) for every i: two loops in one parallel region, the
+// barrier between them instead of a second region.
+template <class F, class G>
+void parallel_for_then(std::int64_t n, const F& f, const G& g) {
+#if defined(_OPENMP)
+  if (n > 1 && omp_get_max_threads() > 1) {
+#pragma omp parallel
+    {
+      F f1 = f;
+      G g1 = g;
+#pragma omp for schedule(static)
+      for (std::int64_t i = 0; i < n; ++i) f1(i);
+#pragma omp for schedule(static)
+      for (std::int64_t i = 0; i < n; ++i) g1(i);
+    }
+    return;
+  }
+#endif
+  F f1 = f;
+  G g1 = g;
+  for (std::int64_t i = 0; i < n; ++i) f1(i);
+  for (std::int64_t i = 0; i < n; ++i) g1(i);
+}
+
 // parallel_for for element-wise bodies (f(i) reads and writes only index i), vectorised too.
 template <class F>
 void parallel_for_simd(std::int64_t n, const F& f) {

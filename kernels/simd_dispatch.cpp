@@ -9,7 +9,12 @@ namespace simd_detail {
 #define TAMP_SIMD_DECLARE(fn_name)                                                       \
   template <class Model>                                                                \
   std::int64_t fn_name(const PairList&, const ParticleStore&, const Domain&,            \
-                       const HertzMaterial&, double, PairState&);
+                       const HertzMaterial&, double, PairState&);                       \
+  template <class Model>                                                                \
+  void fn_name##_range(const PairList&, const ParticleStore&, const Domain&,            \
+                       const HertzMaterial&, double, PairState&, std::int64_t,          \
+                       std::int64_t, double* const*, std::int64_t);                     \
+  std::int64_t fn_name##_lanes();
 TAMP_SIMD_DECLARE(blocks_sse2)
 TAMP_SIMD_DECLARE(blocks_avx2)
 TAMP_SIMD_DECLARE(blocks_avx512f)
@@ -73,6 +78,41 @@ std::int64_t pair_forces_simd(const PairList& l, const ParticleStore& ps, const 
   }
   return 0;
 }
+
+std::int64_t simd_lanes(const char* isa) {
+  if (automatic_scalar(isa)) return 0;
+  switch (isa_from_name(isa)) {
+    case simd_detail::Isa::avx512f: return simd_detail::blocks_avx512f_lanes();
+    case simd_detail::Isa::avx2: return simd_detail::blocks_avx2_lanes();
+    case simd_detail::Isa::sse2: return simd_detail::blocks_sse2_lanes();
+  }
+  return 0;
+}
+
+template <class Model>
+void pair_forces_simd_range(const PairList& l, const ParticleStore& ps, const Domain& d,
+                            const HertzMaterial& m, double dt, PairState& st, std::int64_t s0,
+                            std::int64_t s1, double* const* q, std::int64_t qoff,
+                            const char* isa) {
+  switch (isa_from_name(isa)) {
+    case simd_detail::Isa::avx512f:
+      return simd_detail::blocks_avx512f_range<Model>(l, ps, d, m, dt, st, s0, s1, q, qoff);
+    case simd_detail::Isa::avx2:
+      return simd_detail::blocks_avx2_range<Model>(l, ps, d, m, dt, st, s0, s1, q, qoff);
+    case simd_detail::Isa::sse2:
+      return simd_detail::blocks_sse2_range<Model>(l, ps, d, m, dt, st, s0, s1, q, qoff);
+  }
+}
+
+#define TAMP_SIMD_RANGE(Model)                                                            \
+  template void pair_forces_simd_range<Model>(const PairList&, const ParticleStore&,     \
+                                              const Domain&, const HertzMaterial&, double, \
+                                              PairState&, std::int64_t, std::int64_t,     \
+                                              double* const*, std::int64_t, const char*);
+TAMP_SIMD_RANGE(Frictionless)
+TAMP_SIMD_RANGE(MindlinSliding)
+TAMP_SIMD_RANGE(MindlinNoSlip)
+#undef TAMP_SIMD_RANGE
 
 template std::int64_t pair_forces_simd<Frictionless>(const PairList&, const ParticleStore&,
                                                      const Domain&, const HertzMaterial&,

@@ -479,19 +479,23 @@ void Scene::io(StateIO& a) {
 }
 
 namespace {
+// Pair forces of model M and their sums into the particles' forces (and torques).
 template <class M>
-void pair_forces_for(const Scene& s, bool viscous, PairState& st) {
+void pair_forces_for(Scene& s, bool viscous, PairState& st) {
   if (viscous) {
     pair_forces<M, true>(s.list, s.ps, s.domain, s.material, s.dt, st);
-    return;
-  }
+  } else {
 #if !defined(TAMP_OFFLOAD)
-  if (s.simd) {
-    pair_forces_fast<M>(s.list, s.ps, s.domain, s.material, s.dt, st, s.simd_isa.c_str());
-    return;
-  }
+    if (s.simd && pair_forces_gathered<M>(s.list, s.ps, s.domain, s.material, s.dt, st,
+                                          s.simd_isa.c_str()))
+      return;  // gathered as computed
+    if (s.simd)
+      pair_forces_fast<M>(s.list, s.ps, s.domain, s.material, s.dt, st, s.simd_isa.c_str());
+    else
 #endif
-  pair_forces<M, false>(s.list, s.ps, s.domain, s.material, s.dt, st);
+      pair_forces<M, false>(s.list, s.ps, s.domain, s.material, s.dt, st);
+  }
+  gather_forces<M::tangential>(s.list, st, s.ps);
 }
 }  // namespace
 
@@ -502,8 +506,6 @@ void Scene::compute_forces() {
     case ContactModel::MindlinSliding: pair_forces_for<MindlinSliding>(*this, visc, state); break;
     case ContactModel::MindlinNoSlip: pair_forces_for<MindlinNoSlip>(*this, visc, state); break;
   }
-  if (tangential()) gather_forces<true>(list, state, ps);
-  else gather_forces<false>(list, state, ps);
   if (has_walls && !wall_cand.empty()) {
     if (visc)
       wall_forces<true>(wall_cand, wall_mask, walls, material, ps, wall_fn.data(), wall_gap.data());

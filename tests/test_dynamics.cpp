@@ -364,6 +364,76 @@ TEST(Gather, PartsMatchTransposedBitwise) {
   }
 }
 
+// The fused kernel + gather (pair_forces_gathered) against the SIMD kernel followed by the
+// transposed gather: the same particle forces and torques and the same pair state to the bit,
+// for any number of gather parts (foreign pairs across part boundaries, parts shorter than a
+// chunk or than the SIMD width, empty parts), every ISA, dense and sparse contact (parts
+// that had fewer touching pairs than particles at the last step sum only the touching ones).
+TEST(FusedGather, MatchesKernelThenGatherBitwise) {
+  for (const char* isa : {"sse2", "avx2", "avx512f"})
+  for (ContactModel model : {ContactModel::MindlinSliding, ContactModel::MindlinNoSlip})
+  for (bool sparse : {false, true})
+  for (bool periodic : {false, true}) {
+    if (!simd_arch_available(isa)) continue;
+    Scene s = random_mixture(periodic, 7, model);
+    s.material.friction = 0.3;
+    s.dt = 2e-8;
+    s.simd_isa = isa;
+    std::mt19937_64 g(11);
+    for (std::int64_t i = 0; i < s.ps.n; ++i)
+      s.ps.wz[i] = 10.0 * (static_cast<double>(g() >> 11) * 0x1p-53 - 0.5);
+    for (int k = 0; k < 20; ++k) s.step();  // springs loaded
+    if (sparse) {
+      for (std::int64_t i = 0; i < s.ps.n; ++i) s.ps.radius[i] *= 0.85;
+      s.step();  // the last step's fn, which picks the sparse walk, with the radii shrunk
+    }
+    const PairState before = s.state;
+    EXPECT_EQ(detail::sparse_part(before.fn.data(), 0, s.list.size(), s.ps.n), sparse);
+    auto outputs = [](const Scene& t) {
+      std::vector<double> out;
+      for (auto* a : {&t.ps.fx, &t.ps.fy, &t.ps.fz, &t.ps.tx, &t.ps.ty, &t.ps.tz})
+        out.insert(out.end(), a->begin(), a->begin() + t.ps.n);
+      for (auto* a : {&t.state.fx, &t.state.fy, &t.state.fz, &t.state.fn, &t.state.sx,
+                      &t.state.sy, &t.state.sz})
+        if (!a->empty()) out.insert(out.end(), a->begin(), a->begin() + t.list.size());
+      return out;
+    };
+    auto run = [&](auto model_tag, bool fused, int parts) {
+      using M = decltype(model_tag);
+      s.state = before;
+      build_gather_parts(s.list, parts);
+      for (auto* a : {&s.ps.fx, &s.ps.fy, &s.ps.fz, &s.ps.tx, &s.ps.ty, &s.ps.tz})
+        std::fill(a->begin(), a->end(), 1.0);  // stale values must all be overwritten
+      if (fused) {
+        EXPECT_TRUE(pair_forces_gathered<M>(s.list, s.ps, s.domain, s.material, s.dt, s.state,
+                                            isa));
+      } else {
+        pair_forces_fast<M>(s.list, s.ps, s.domain, s.material, s.dt, s.state, isa);
+        gather_forces_transposed<M::tangential>(s.list, s.state, s.ps);
+      }
+      return outputs(s);
+    };
+    auto check = [&](auto tag) {
+      const auto want = run(tag, false, 1);
+      for (int parts : {1, 2, 3, 7, 64, 400}) {
+        const auto got = run(tag, true, parts);
+        ASSERT_EQ(got.size(), want.size());
+        EXPECT_EQ(std::memcmp(got.data(), want.data(), got.size() * sizeof(double)), 0)
+            << isa << ", model " << static_cast<int>(model) << ", " << parts << " parts, sparse "
+            << sparse << ", periodic " << periodic;
+        if (parts == 2) EXPECT_GT(s.list.foreign.size(), 0u);
+      }
+    };
+    ASSERT_GT(count_contacts(s), sparse ? 40 : 300);
+    if (model == ContactModel::MindlinSliding) check(MindlinSliding{});
+    else check(MindlinNoSlip{});
+  }
+  // Frictionless pairs are not fused (nothing to save: all their outputs stay in memory).
+  Scene f = random_mixture(true, 7, ContactModel::Frictionless);
+  EXPECT_FALSE(pair_forces_gathered<Frictionless>(f.list, f.ps, f.domain, f.material, f.dt,
+                                                  f.state));
+}
+
 // The SIMD pair kernel (the widest ISA this CPU has) must reproduce the scalar kernel bit for
 // bit: same operations in the same order, no FMA contraction. Random overlapping spheres of size
 // ratio 9, spinning, with Coulomb sliding active, periodic and between walls.
