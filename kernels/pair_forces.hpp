@@ -327,7 +327,7 @@ struct GatherView {
 
   // Part t of `parts`, owning particles [b0, b1): each row summed in registers, written, then
   // the second members (in the same sweep for OnePass).
-  template <bool Torques, bool OnePass>
+  template <bool Torques, bool OnePass, bool Foreign = true>
   void rows(std::int64_t t, std::int64_t parts, std::int64_t b0, std::int64_t b1) const {
     for (std::int64_t a = b0; a < b1; ++a) {
       double gx = 0, gy = 0, gz = 0, hx = 0, hy = 0, hz = 0;
@@ -363,7 +363,8 @@ struct GatherView {
           if (pj[p] >= b0 && pj[p] < b1) second<Torques>(p);
       }
     }
-    for (std::int64_t k = fs[2 * t + 1]; k < fs[2 * t + 2]; ++k) second<Torques>(fg[k]);
+    if constexpr (Foreign)  // else left to the caller, after the other parts' rows are done
+      for (std::int64_t k = fs[2 * t + 1]; k < fs[2 * t + 2]; ++k) second<Torques>(fg[k]);
   }
 
   // The same part of a backward list with few touching pairs: its sums zeroed, then each

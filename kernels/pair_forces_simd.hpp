@@ -48,86 +48,91 @@ void pair_forces_fast(const PairList& list, const ParticleStore& ps, const Domai
   pair_forces_range<Model, false>(done, list.size(), list, ps, domain, mat, dt, st);
 }
 
-// The pair forces of a Mindlin model and their gather into particle forces and torques in one
-// pass (host, SIMD, non-viscous), for a list with the host gather partition (list.backward):
-// each part computes its pairs a chunk at a time and sums the chunk's rows while its outputs
-// are in L1, so the torque factors never go to memory (only those of pairs whose second member
-// another part owns, for that part's pass after the barrier). Pair forces, springs and fn are
-// stored as by pair_forces_fast. A part that had fewer touching pairs than particles at the
-// last step (detail::sparse_part on the previous fn) computes its pairs first and then sums
-// only the touching ones, as gather_forces does. Same kernel, same sums in the same order: the
-// bits of pair_forces_fast + gather_forces. Frictionless models are not fused: their outputs
-// are all needed in memory anyway, and fusing measured slower (docs/performance.md, session 11).
-// Returns false (and does nothing) where it does not apply: a frictionless model, no SIMD
-// kernel on this CPU, or a list without the partition for these particles.
+// The pair forces and their gather into particle forces (and torques) in one parallel region
+// (host, SIMD, non-viscous), for a list with the host gather partition (list.backward); each
+// part's thread computes the part's own pairs, sums its rows, and after the one barrier adds
+// the pairs of later parts whose second member it owns. Mindlin models: a chunk of pairs at a
+// time, the chunk's rows summed while its outputs are in L1, so the torque factors never go to
+// memory (only those of pairs gathered across a part boundary). Frictionless: the part's pairs,
+// then its rows (all the outputs go to memory anyway; chunking measured slower), one region
+// instead of two. A part that had fewer touching pairs than particles at the last step
+// (detail::sparse_part on the previous fn) computes its pairs and then sums only the touching
+// ones, as gather_forces does. Pair forces, springs and fn are stored as by pair_forces_fast.
+// Same kernel, same sums in the same order: the bits of pair_forces_fast + gather_forces.
+// Returns false (and does nothing) where it does not apply: no SIMD kernel on this CPU, or a
+// list without the partition for these particles.
 inline constexpr std::int64_t kFusedChunk = 256;  // pairs: ~23 kB of outputs and springs
 
 template <class Model>
 bool pair_forces_gathered(const PairList& list, ParticleStore& ps, const Domain& domain,
                           const HertzMaterial& mat, double dt, PairState& st,
                           const char* isa = nullptr) {
-  if constexpr (!Model::tangential) {
-    return false;
-  } else {
-    const std::int64_t W = simd_lanes(isa);
-    const bool parts_ok = list.part_start.size() >= 2 && list.part_start.back() == ps.n &&
-                          list.backward && list.pair_i.size() == list.pair_j.size() &&
-                          static_cast<std::int64_t>(list.row_start.size()) == ps.n + 1 &&
-                          st.fn.size() >= static_cast<std::size_t>(list.size());
-    if (W <= 0 || !parts_ok || kFusedChunk % W != 0) return false;
-    const detail::GatherView v(list, st, ps);
-    const std::int64_t* ps0 = list.part_start.data();
-    const std::int64_t parts = static_cast<std::int64_t>(list.part_start.size()) - 1;
-    double* const keep[4] = {st.qx.data(), st.qy.data(), st.qz.data(), st.ov.data()};
-    const PairList* lp = &list;
-    const ParticleStore* pp = &ps;
-    const Domain* dp = &domain;
-    const HertzMaterial* mp = &mat;
-    PairState* sp = &st;
-    parallel_for_then(
-        parts,
-        [=](std::int64_t t) {
-          const std::int64_t b0 = ps0[t], b1 = ps0[t + 1];
-          if (b0 == b1) return;
-          const std::int64_t P0 = v.rs[b0], P1 = v.rs[b1];
-          // Pairs [p0, p1): the SIMD blocks inside, the scalar kernel for the ends.
-          auto kernel = [&](std::int64_t p0, std::int64_t p1, double* const* q,
-                            std::int64_t qoff, auto&& after) {
-            const std::int64_t s0 = std::min(p1, (p0 + W - 1) / W * W);
-            const std::int64_t s1 = std::max(s0, p1 / W * W);
-            if (p0 < s0) {
-              pair_forces_range<Model, false>(p0, s0, *lp, *pp, *dp, *mp, dt, *sp);
-              after(p0, s0, keep, 0, nullptr);
-            }
-            if (s0 < s1) {
-              pair_forces_simd_range<Model>(*lp, *pp, *dp, *mp, dt, *sp, s0, s1, q, qoff, isa);
-              after(s0, s1, q, qoff, keep);
-            }
-            if (s1 < p1) {
-              pair_forces_range<Model, false>(s1, p1, *lp, *pp, *dp, *mp, dt, *sp);
-              after(s1, p1, keep, 0, nullptr);
-            }
-          };
-          if (detail::sparse_part(v.fn, P0, P1, b1 - b0)) {
-            kernel(P0, P1, keep, 0, [](auto...) {});
-            v.touching_rows<true>(parts, b0, b1);
-            return;
+  constexpr bool T = Model::tangential;
+  const std::int64_t W = simd_lanes(isa);
+  const bool parts_ok = list.part_start.size() >= 2 && list.part_start.back() == ps.n &&
+                        list.backward && list.pair_i.size() == list.pair_j.size() &&
+                        static_cast<std::int64_t>(list.row_start.size()) == ps.n + 1 &&
+                        st.fn.size() >= static_cast<std::size_t>(list.size());
+  if (W <= 0 || !parts_ok || kFusedChunk % W != 0) return false;
+  const detail::GatherView v(list, st, ps);
+  const bool one_pass = static_cast<double>(list.size()) * 3 * sizeof(double) > kGatherOnePassBytes;
+  const std::int64_t* ps0 = list.part_start.data();
+  const std::int64_t parts = static_cast<std::int64_t>(list.part_start.size()) - 1;
+  double* const keep[4] = {st.qx.data(), st.qy.data(), st.qz.data(), st.ov.data()};
+  const PairList* lp = &list;
+  const ParticleStore* pp = &ps;
+  const Domain* dp = &domain;
+  const HertzMaterial* mp = &mat;
+  PairState* sp = &st;
+  parallel_for_then(
+      parts,
+      [=](std::int64_t t) {
+        const std::int64_t b0 = ps0[t], b1 = ps0[t + 1];
+        if (b0 == b1) return;
+        const std::int64_t P0 = v.rs[b0], P1 = v.rs[b1];
+        // Pairs [p0, p1): the SIMD blocks inside, the scalar kernel for the ends.
+        auto kernel = [&](std::int64_t p0, std::int64_t p1, double* const* q,
+                          std::int64_t qoff, auto&& after) {
+          const std::int64_t s0 = std::min(p1, (p0 + W - 1) / W * W);
+          const std::int64_t s1 = std::max(s0, p1 / W * W);
+          if (p0 < s0) {
+            pair_forces_range<Model, false>(p0, s0, *lp, *pp, *dp, *mp, dt, *sp);
+            after(p0, s0, keep, 0, nullptr);
           }
-          constexpr std::int64_t kBuf = kFusedChunk + 64;
-          alignas(64) double buf[4][kBuf];
-          double* const q[4] = {buf[0], buf[1], buf[2], buf[3]};
-          detail::RowWalk<true> w(v, b0, b1, parts);
-          auto walk = [&](std::int64_t p0, std::int64_t p1, const double* const* qq,
-                          std::int64_t qoff, double* const* kp) { w.pairs(p0, p1, qq, qoff, kp); };
-          for (std::int64_t q0 = P0, q1; q0 < P1; q0 = q1) {
-            q1 = std::min(P1, (q0 / kFusedChunk + 1) * kFusedChunk);
-            kernel(q0, q1, q, q0 / 64 * 64, walk);
+          if (s0 < s1) {
+            pair_forces_simd_range<Model>(*lp, *pp, *dp, *mp, dt, *sp, s0, s1, q, qoff, isa);
+            after(s0, s1, q, qoff, keep);
           }
-          w.finish();
-        },
-        [=](std::int64_t t) { v.touching_foreign<true>(t); });
-    return true;
-  }
+          if (s1 < p1) {
+            pair_forces_range<Model, false>(s1, p1, *lp, *pp, *dp, *mp, dt, *sp);
+            after(s1, p1, keep, 0, nullptr);
+          }
+        };
+        if (detail::sparse_part(v.fn, P0, P1, b1 - b0)) {
+          kernel(P0, P1, keep, 0, [](auto...) {});
+          v.touching_rows<T>(parts, b0, b1);
+          return;
+        }
+        if constexpr (!T) {  // all outputs go to memory anyway: the part's pairs, then rows
+          kernel(P0, P1, keep, 0, [](auto...) {});
+          if (one_pass) v.rows<false, true, false>(t, parts, b0, b1);
+          else v.rows<false, false, false>(t, parts, b0, b1);
+          return;
+        }
+        constexpr std::int64_t kBuf = kFusedChunk + 64;
+        alignas(64) double buf[4][kBuf];
+        double* const q[4] = {buf[0], buf[1], buf[2], buf[3]};
+        detail::RowWalk<T> w(v, b0, b1, parts);
+        auto walk = [&](std::int64_t p0, std::int64_t p1, const double* const* qq,
+                        std::int64_t qoff, double* const* kp) { w.pairs(p0, p1, qq, qoff, kp); };
+        for (std::int64_t q0 = P0, q1; q0 < P1; q0 = q1) {
+          q1 = std::min(P1, (q0 / kFusedChunk + 1) * kFusedChunk);
+          kernel(q0, q1, q, q0 / 64 * 64, walk);
+        }
+        w.finish();
+      },
+      [=](std::int64_t t) { v.touching_foreign<T>(t); });
+  return true;
 }
 
 }  // namespace tamp

@@ -371,7 +371,8 @@ TEST(Gather, PartsMatchTransposedBitwise) {
 // that had fewer touching pairs than particles at the last step sum only the touching ones).
 TEST(FusedGather, MatchesKernelThenGatherBitwise) {
   for (const char* isa : {"sse2", "avx2", "avx512f"})
-  for (ContactModel model : {ContactModel::MindlinSliding, ContactModel::MindlinNoSlip})
+  for (ContactModel model : {ContactModel::Frictionless, ContactModel::MindlinSliding,
+                             ContactModel::MindlinNoSlip})
   for (bool sparse : {false, true})
   for (bool periodic : {false, true}) {
     if (!simd_arch_available(isa)) continue;
@@ -421,17 +422,18 @@ TEST(FusedGather, MatchesKernelThenGatherBitwise) {
         EXPECT_EQ(std::memcmp(got.data(), want.data(), got.size() * sizeof(double)), 0)
             << isa << ", model " << static_cast<int>(model) << ", " << parts << " parts, sparse "
             << sparse << ", periodic " << periodic;
-        if (parts == 2) EXPECT_GT(s.list.foreign.size(), 0u);
+        if (parts == 2) {
+          EXPECT_GT(s.list.foreign.size(), 0u);
+        }
       }
     };
     ASSERT_GT(count_contacts(s), sparse ? 40 : 300);
-    if (model == ContactModel::MindlinSliding) check(MindlinSliding{});
-    else check(MindlinNoSlip{});
+    switch (model) {
+      case ContactModel::Frictionless: check(Frictionless{}); break;
+      case ContactModel::MindlinSliding: check(MindlinSliding{}); break;
+      case ContactModel::MindlinNoSlip: check(MindlinNoSlip{}); break;
+    }
   }
-  // Frictionless pairs are not fused (nothing to save: all their outputs stay in memory).
-  Scene f = random_mixture(true, 7, ContactModel::Frictionless);
-  EXPECT_FALSE(pair_forces_gathered<Frictionless>(f.list, f.ps, f.domain, f.material, f.dt,
-                                                  f.state));
 }
 
 // The SIMD pair kernel (the widest ISA this CPU has) must reproduce the scalar kernel bit for
