@@ -68,7 +68,9 @@ struct MinImage {
 
 // Computes the force of pairs [p_begin, p_end) and, for Mindlin models, advances their
 // tangential springs. The scalar reference; pair_forces_simd.hpp does the same arithmetic in
-// the same order over SIMD lanes.
+// the same order over SIMD lanes. On the host it runs on the calling thread (pair_forces
+// splits a whole list over the threads): the SIMD kernels call it for the few pairs off their
+// lanes inside a parallel region, where a nested region would cost 2-3 us each time.
 template <class Model, bool Viscous = false>
 void pair_forces_range(std::int64_t p_begin, std::int64_t p_end, const PairList& list,
                        const ParticleStore& ps, const Domain& domain, const HertzMaterial& mat,
@@ -93,10 +95,12 @@ void pair_forces_range(std::int64_t p_begin, std::int64_t p_end, const PairList&
   [[maybe_unused]] const std::int64_t nm = Viscous ? n : 0;                         // inverse masses read
   [[maybe_unused]] const std::int64_t nt = Model::tangential ? np : 0;              // tangential pair state
 
+#if defined(TAMP_OFFLOAD)
   TAMP_TARGET_FOR(map(to : pi[0:np], pj[0:np], x[0:n], y[0:n], z[0:n], r[0:n], vx[0:nv],
                       vy[0:nv], vz[0:nv], wx[0:nw], wy[0:nw], wz[0:nw], im[0:nm])
                   map(tofrom : fx[0:np], fy[0:np], fz[0:np], fn_out[0:np], qxo[0:nt],
                       qyo[0:nt], qzo[0:nt], ovo[0:nt], sx[0:nt], sy[0:nt], sz[0:nt]))
+#endif
   for (std::int64_t p = p_begin; p < p_end; ++p) {
     const std::int32_t i = pi[p], j = pj[p];
     double dx = min_image(x[j] - x[i], box.lx, box.px);
@@ -202,7 +206,17 @@ void pair_forces_range(std::int64_t p_begin, std::int64_t p_end, const PairList&
 template <class Model, bool Viscous = false>
 void pair_forces(const PairList& list, const ParticleStore& ps, const Domain& domain,
                  const HertzMaterial& mat, double dt, PairState& st) {
+#if defined(TAMP_OFFLOAD)
   pair_forces_range<Model, Viscous>(0, list.size(), list, ps, domain, mat, dt, st);
+#else
+  // Contiguous blocks of pairs over the threads (static schedule), each pair once.
+  constexpr std::int64_t kBlock = 1024;
+  const std::int64_t np = list.size();
+  parallel_for((np + kBlock - 1) / kBlock, [&](std::int64_t b) {
+    pair_forces_range<Model, Viscous>(b * kBlock, std::min(np, (b + 1) * kBlock), list, ps,
+                                      domain, mat, dt, st);
+  });
+#endif
 }
 
 // Sums pair forces into particle forces: rows (first member, +) then the transposed list
@@ -519,6 +533,10 @@ void gather_forces_parts(const PairList& list, const PairState& st, ParticleStor
 // makes it 1.3-1.8x faster (bench-scene, Hertz-Mindlin, docs/performance.md session 9): about
 // where the outputs stop staying in cache between two passes here.
 inline constexpr double kGatherOnePassBytes = 8.0 * (1 << 20);
+inline bool gather_one_pass(const PairList& list, bool torques) {
+  const double bytes = static_cast<double>(list.size()) * (torques ? 7 : 3) * sizeof(double);
+  return list.backward && bytes > kGatherOnePassBytes;
+}
 
 template <bool Torques>
 void gather_forces(const PairList& list, const PairState& st, ParticleStore& ps) {
@@ -527,9 +545,8 @@ void gather_forces(const PairList& list, const PairState& st, ParticleStore& ps)
 #else
   // A list without a partition for these particles (made by hand, or read from a
   // checkpoint) takes the transposed gather: the same result.
-  const double bytes = static_cast<double>(list.size()) * (Torques ? 7 : 3) * sizeof(double);
   if (list.part_start.size() >= 2 && list.part_start.back() == ps.n) {
-    if (list.backward && bytes > kGatherOnePassBytes)
+    if (gather_one_pass(list, Torques))
       gather_forces_parts<Torques, true>(list, st, ps);
     else
       gather_forces_parts<Torques>(list, st, ps);

@@ -75,7 +75,7 @@ bool pair_forces_gathered(const PairList& list, ParticleStore& ps, const Domain&
                         st.fn.size() >= static_cast<std::size_t>(list.size());
   if (W <= 0 || !parts_ok || kFusedChunk % W != 0) return false;
   const detail::GatherView v(list, st, ps);
-  const bool one_pass = static_cast<double>(list.size()) * 3 * sizeof(double) > kGatherOnePassBytes;
+  const bool one_pass = gather_one_pass(list, T);
   const std::int64_t* ps0 = list.part_start.data();
   const std::int64_t parts = static_cast<std::int64_t>(list.part_start.size()) - 1;
   double* const keep[4] = {st.qx.data(), st.qy.data(), st.qz.data(), st.ov.data()};
@@ -117,19 +117,19 @@ bool pair_forces_gathered(const PairList& list, ParticleStore& ps, const Domain&
           kernel(P0, P1, keep, 0, [](auto...) {});
           if (one_pass) v.rows<false, true, false>(t, parts, b0, b1);
           else v.rows<false, false, false>(t, parts, b0, b1);
-          return;
+        } else {
+          constexpr std::int64_t kBuf = kFusedChunk + 64;
+          alignas(64) double buf[4][kBuf];
+          double* const q[4] = {buf[0], buf[1], buf[2], buf[3]};
+          detail::RowWalk<T> w(v, b0, b1, parts);
+          auto walk = [&](std::int64_t p0, std::int64_t p1, const double* const* qq,
+                          std::int64_t qoff, double* const* kp) { w.pairs(p0, p1, qq, qoff, kp); };
+          for (std::int64_t q0 = P0, q1; q0 < P1; q0 = q1) {
+            q1 = std::min(P1, (q0 / kFusedChunk + 1) * kFusedChunk);
+            kernel(q0, q1, q, q0 / 64 * 64, walk);
+          }
+          w.finish();
         }
-        constexpr std::int64_t kBuf = kFusedChunk + 64;
-        alignas(64) double buf[4][kBuf];
-        double* const q[4] = {buf[0], buf[1], buf[2], buf[3]};
-        detail::RowWalk<T> w(v, b0, b1, parts);
-        auto walk = [&](std::int64_t p0, std::int64_t p1, const double* const* qq,
-                        std::int64_t qoff, double* const* kp) { w.pairs(p0, p1, qq, qoff, kp); };
-        for (std::int64_t q0 = P0, q1; q0 < P1; q0 = q1) {
-          q1 = std::min(P1, (q0 / kFusedChunk + 1) * kFusedChunk);
-          kernel(q0, q1, q, q0 / 64 * 64, walk);
-        }
-        w.finish();
       },
       [=](std::int64_t t) { v.touching_foreign<T>(t); });
   return true;

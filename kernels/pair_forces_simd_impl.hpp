@@ -39,8 +39,8 @@ struct BlockKernel {
         cn_(mat.normal_prefactor()), ct_(mat.tangential_prefactor()), mu_(mat.friction),
         dt_(dt) {}
 
-  [[gnu::always_inline]] void operator()(std::int64_t p, double* qxo, double* qyo, double* qzo, double* ovo,
-                  std::int64_t qoff) const {
+  [[gnu::always_inline]] void operator()(std::int64_t p, double* qxo, double* qyo, double* qzo,
+                                         double* ovo, std::int64_t qoff) const {
     const B cn(cn_), ct(ct_), mu(mu_);
     const B zero(0.0), one(1.0), half(0.5), dtb(dt_), apart(-0.0);  // fn of a pair apart
     const B lx(box.lx), ly(box.ly), lz(box.lz);
@@ -192,7 +192,9 @@ void pair_forces_blocks_range(const PairList& list, const ParticleStore& ps,
                        std::int64_t s1, double* const* q, std::int64_t qoff) {                \
     pair_forces_blocks_range<Arch, Model>(l, ps, d, m, dt, st, s0, s1, q, qoff);              \
   }                                                                                           \
-  std::int64_t fn_name##_lanes() { return static_cast<std::int64_t>(xsimd::batch<double, Arch>::size); } \
+  std::int64_t fn_name##_lanes() {                                                            \
+    return static_cast<std::int64_t>(xsimd::batch<double, Arch>::size);                       \
+  }                                                                                           \
   TAMP_SIMD_INSTANTIATE_MODEL(Arch, fn_name, Frictionless)                                    \
   TAMP_SIMD_INSTANTIATE_MODEL(Arch, fn_name, MindlinSliding)                                  \
   TAMP_SIMD_INSTANTIATE_MODEL(Arch, fn_name, MindlinNoSlip)                                   \
