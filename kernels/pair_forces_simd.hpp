@@ -48,6 +48,12 @@ void pair_forces_fast(const PairList& list, const ParticleStore& ps, const Domai
   pair_forces_range<Model, false>(done, list.size(), list, ps, domain, mat, dt, st);
 }
 
+inline constexpr std::int64_t kFusedChunk = 256;  // pairs: ~23 kB of outputs and springs
+
+struct NoPartAfter {  // pair_forces_gathered's default: nothing after a part
+  void operator()(std::int64_t, std::int64_t) const {}
+};
+
 // The pair forces and their gather into particle forces (and torques) in one parallel region
 // (host, SIMD, non-viscous), for a list with the host gather partition (list.backward); each
 // part's thread computes the part's own pairs, sums its rows, and after the one barrier adds
@@ -61,12 +67,13 @@ void pair_forces_fast(const PairList& list, const ParticleStore& ps, const Domai
 // Same kernel, same sums in the same order: the bits of pair_forces_fast + gather_forces.
 // Returns false (and does nothing) where it does not apply: no SIMD kernel on this CPU, or a
 // list without the partition for these particles.
-inline constexpr std::int64_t kFusedChunk = 256;  // pairs: ~23 kB of outputs and springs
-
-template <class Model>
+// `part_done(b0, b1)` runs on a part's thread once the pair sums of its particles [b0, b1) are
+// final (after its foreign pairs): what else adds to those particles' forces (the walls) joins
+// the region instead of opening its own, and finds the part's particles in its core's cache.
+template <class Model, class After = NoPartAfter>
 bool pair_forces_gathered(const PairList& list, ParticleStore& ps, const Domain& domain,
                           const HertzMaterial& mat, double dt, PairState& st,
-                          const char* isa = nullptr) {
+                          const char* isa = nullptr, const After& part_done = {}) {
   constexpr bool T = Model::tangential;
   const std::int64_t W = simd_lanes(isa);
   const bool parts_ok = list.part_start.size() >= 2 && list.part_start.back() == ps.n &&
@@ -131,7 +138,10 @@ bool pair_forces_gathered(const PairList& list, ParticleStore& ps, const Domain&
           w.finish();
         }
       },
-      [=](std::int64_t t) { v.touching_foreign<T>(t); });
+      [=](std::int64_t t) {
+        v.touching_foreign<T>(t);
+        part_done(ps0[t], ps0[t + 1]);
+      });
   return true;
 }
 

@@ -6,6 +6,7 @@
 #pragma once
 #include <cstddef>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #if defined(_OPENMP)
@@ -77,20 +78,24 @@ void parallel_for(std::int64_t n, const F& f) {
   for (std::int64_t i = 0; i < n; ++i) g(i);
 }
 
-// f(i) for every i in [0, n), then g(i) for every i: two loops in one parallel region, the
-// barrier between them instead of a second region.
-template <class F, class G>
-void parallel_for_then(std::int64_t n, const F& f, const G& g) {
+namespace detail {
+// f(i) for i in [0, n), then g(j) for j in [0, m): two static loops in one parallel region,
+// with a barrier between them if g depends on f.
+template <bool Barrier, class F, class G>
+void two_loops(std::int64_t n, const F& f, std::int64_t m, const G& g) {
 #if defined(_OPENMP)
-  if (n > 1 && omp_get_max_threads() > 1) {
+  if (n + m > 1 && omp_get_max_threads() > 1) {
 #pragma omp parallel
     {
       F f1 = f;
       G g1 = g;
-#pragma omp for schedule(static)
+#pragma omp for schedule(static) nowait
       for (std::int64_t i = 0; i < n; ++i) f1(i);
+      if constexpr (Barrier) {
+#pragma omp barrier
+      }
 #pragma omp for schedule(static)
-      for (std::int64_t i = 0; i < n; ++i) g1(i);
+      for (std::int64_t j = 0; j < m; ++j) g1(j);
     }
     return;
   }
@@ -98,7 +103,22 @@ void parallel_for_then(std::int64_t n, const F& f, const G& g) {
   F f1 = f;
   G g1 = g;
   for (std::int64_t i = 0; i < n; ++i) f1(i);
-  for (std::int64_t i = 0; i < n; ++i) g1(i);
+  for (std::int64_t j = 0; j < m; ++j) g1(j);
+}
+}  // namespace detail
+
+// f(i) for every i in [0, n), then g(i) for every i: two loops in one parallel region, the
+// barrier between them instead of a second region.
+template <class F, class G>
+void parallel_for_then(std::int64_t n, const F& f, const G& g) {
+  detail::two_loops<true>(n, f, n, g);
+}
+
+// f(i) for i in [0, n) and g(j) for j in [0, m), independent of each other: two static
+// loops in one parallel region, with no barrier between them.
+template <class F, class G>
+void parallel_for_both(std::int64_t n, const F& f, std::int64_t m, const G& g) {
+  detail::two_loops<false>(n, f, m, g);
 }
 
 // parallel_for for element-wise bodies (f(i) reads and writes only index i), vectorised too.
@@ -122,20 +142,84 @@ void parallel_for_simd(std::int64_t n, const F& f) {
   for (std::int64_t i = 0; i < n; ++i) g(i);
 }
 
-// Deterministic sum of f(i) over [0, n) for a value type with += (double or small struct).
+// parallel_for_simd that also returns the largest of the values f(i) returns (0 if none is
+// larger): a max is exact in any order, so the result does not depend on the threads.
+template <class F>
+double parallel_for_simd_max(std::int64_t n, const F& f) {
+  double m = 0.0;
+#if defined(_OPENMP)
+  if (n > 1 && omp_get_max_threads() > 1) {
+#pragma omp parallel reduction(max : m)
+    {
+      F g = f;
+      // The split of schedule(static): the same particles on the same thread as in the
+      // other loops (a reduction clause cannot name this region's private m on an omp for).
+      const std::int64_t nt = omp_get_num_threads(), t = omp_get_thread_num();
+      const std::int64_t q = n / nt, extra = n % nt;
+      const std::int64_t i0 = t * q + (t < extra ? t : extra), i1 = i0 + q + (t < extra);
+      double mt = 0.0;
+#pragma omp simd reduction(max : mt)
+      for (std::int64_t i = i0; i < i1; ++i) {
+        const double v = g(i);
+        mt = v > mt ? v : mt;
+      }
+      m = mt > m ? mt : m;
+    }
+    return m;
+  }
+#endif
+  F g = f;
+#if defined(_OPENMP)
+#pragma omp simd reduction(max : m)
+#endif
+  for (std::int64_t i = 0; i < n; ++i) {
+    const double v = g(i);
+    m = v > m ? v : m;
+  }
+  return m;
+}
+
+namespace detail {
+inline std::int64_t reduce_blocks(std::int64_t n) { return (n + kReduceBlock - 1) / kReduceBlock; }
+// Sum of f(i) over block b of [0, n), in index order.
 template <class T, class F>
-T block_sum(std::int64_t n, F&& f) {
-  const std::int64_t nb = (n + kReduceBlock - 1) / kReduceBlock;
-  std::vector<T> partial(static_cast<std::size_t>(nb > 0 ? nb : 1), T{});
-  parallel_for(nb, [&](std::int64_t b) {
-    T s{};
-    const std::int64_t e = (b + 1) * kReduceBlock < n ? (b + 1) * kReduceBlock : n;
-    for (std::int64_t i = b * kReduceBlock; i < e; ++i) s += f(i);
-    partial[static_cast<std::size_t>(b)] = s;
-  });
+T block_partial(F& f, std::int64_t b, std::int64_t n) {
+  T s{};
+  const std::int64_t e = (b + 1) * kReduceBlock < n ? (b + 1) * kReduceBlock : n;
+  for (std::int64_t i = b * kReduceBlock; i < e; ++i) s += f(i);
+  return s;
+}
+template <class T>
+T add_in_order(const std::vector<T>& partial, std::int64_t nb) {
   T total{};
   for (std::int64_t b = 0; b < nb; ++b) total += partial[static_cast<std::size_t>(b)];
   return total;
+}
+}  // namespace detail
+
+// Deterministic sum of f(i) over [0, n) for a value type with += (double or small struct).
+template <class T, class F>
+T block_sum(std::int64_t n, F&& f) {
+  const std::int64_t nb = detail::reduce_blocks(n);
+  std::vector<T> partial(static_cast<std::size_t>(nb > 0 ? nb : 1), T{});
+  parallel_for(nb, [&](std::int64_t b) {
+    partial[static_cast<std::size_t>(b)] = detail::block_partial<T>(f, b, n);
+  });
+  return detail::add_in_order(partial, nb);
+}
+
+// block_sum<T>(n, f) and block_sum<U>(m, g) in one parallel region, each to the bit.
+template <class T, class U, class F, class G>
+std::pair<T, U> block_sums(std::int64_t n, F&& f, std::int64_t m, G&& g) {
+  const std::int64_t nb = detail::reduce_blocks(n), mb = detail::reduce_blocks(m);
+  std::vector<T> pf(static_cast<std::size_t>(nb > 0 ? nb : 1), T{});
+  std::vector<U> pg(static_cast<std::size_t>(mb > 0 ? mb : 1), U{});
+  T* a = pf.data();
+  U* c = pg.data();
+  parallel_for_both(
+      nb, [&](std::int64_t b) { a[b] = detail::block_partial<T>(f, b, n); },
+      mb, [&](std::int64_t b) { c[b] = detail::block_partial<U>(g, b, m); });
+  return {detail::add_in_order(pf, nb), detail::add_in_order(pg, mb)};
 }
 
 // Deterministic max of f(i) over [0, n).

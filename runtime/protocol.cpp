@@ -388,7 +388,8 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
   double& alpha = alpha_;
   double& dt = dt_;
   if (k > 0) {
-    s.update_lists();
+    const bool known = near_step_ == s.step_count && near_gen_ == s.list_generation();
+    s.update_lists(known ? near_d2_ : -1.0);
     s.compute_forces();
   }
   if (k % p_.check_interval == 0) {
@@ -400,14 +401,29 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
   const bool cell = s.periodic_cell();
   const int nb = cell ? 3 : 6;
   std::array<double, 6> gw{};  // generalised forces, outward
+  struct Acc {
+    double p = 0, v2 = 0, a2 = 0;
+    Acc& operator+=(const Acc& o) { p += o.p, v2 += o.v2, a2 += o.a2; return *this; }
+  };
+  const auto acc_terms = [&](std::int64_t i) {
+    const double im = q.inv_mass[i];
+    return Acc{q.fx[i] * q.vx[i] + q.fy[i] * q.vy[i] + q.fz[i] * q.vz[i],
+               q.vx[i] * q.vx[i] + q.vy[i] * q.vy[i] + q.vz[i] * q.vz[i],
+               im * im * (q.fx[i] * q.fx[i] + q.fy[i] * q.fy[i] + q.fz[i] * q.fz[i])};
+  };
+  Acc acc;
   if (cell) {
     const Mat3 lw = love_weber_stress(s, false);
     const double V = s.volume();
     for (int a = 0; a < 3; ++a)
       gw[a] = V / s.domain.length[a] * (lw[a][a] - p_.confining_stress);
+    acc = block_sum<Acc>(n, acc_terms);
   } else {
-    const auto fw = wall_forces_total(s);
-    for (int w = 0; w < 6; ++w) gw[w] = fw[w] - p_.confining_stress * s.walls.area(w);
+    // The walls' forces and the particles' power in one region (each sum to the bit).
+    const auto [fw, a] = block_sums<WallSum6, Acc>(static_cast<std::int64_t>(s.wall_cand.size()),
+                                                    wall_force_terms(s), n, acc_terms);
+    for (int w = 0; w < 6; ++w) gw[w] = fw.w[w] - p_.confining_stress * s.walls.area(w);
+    acc = a;
   }
   // Moves the boundary outward by h[k] (walls: positions; cell: edge lengths, affinely).
   const auto move_boundary = [&](const std::array<double, 6>& h) {
@@ -419,16 +435,6 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
       for (int w = 0; w < 6; ++w) s.walls.position[w] += (w % 2 == 0 ? -1.0 : 1.0) * h[w];
     }
   };
-  struct Acc {
-    double p = 0, v2 = 0, a2 = 0;
-    Acc& operator+=(const Acc& o) { p += o.p, v2 += o.v2, a2 += o.a2; return *this; }
-  };
-  Acc acc = block_sum<Acc>(n, [&](std::int64_t i) {
-    const double im = q.inv_mass[i];
-    return Acc{q.fx[i] * q.vx[i] + q.fy[i] * q.vy[i] + q.fz[i] * q.vz[i],
-               q.vx[i] * q.vx[i] + q.vy[i] * q.vy[i] + q.vz[i] * q.vz[i],
-               im * im * (q.fx[i] * q.fx[i] + q.fy[i] * q.fy[i] + q.fz[i] * q.fz[i])};
-  });
   const double wall_mass = wall_mass_;
   std::array<double, 6>& wv = wv_;
   for (int w = 0; w < nb; ++w) {
@@ -461,6 +467,13 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
   double *vxa = q.vx.data(), *vya = q.vy.data(), *vza = q.vz.data();
   const double *fx = q.fx.data(), *fy = q.fy.data(), *fz = q.fz.data();
   const double* inv_mass = q.inv_mass.data();
+  // The next step's near-list test reads max |x - xn|^2: measured here, on the new positions
+  // while they are in registers, instead of in a pass (and a parallel region) of its own.
+  const double *xn = s.near_reference(0), *yn = s.near_reference(1), *zn = s.near_reference(2);
+  const bool measure = xn && !cell;  // a cell's move_boundary below maps the positions again
+  const double* rx = measure ? xn : x;
+  const double* ry = measure ? yn : y;
+  const double* rz = measure ? zn : z;
   // The branch is a template argument, so each loop has no condition and vectorises.
   const auto update = [=](auto mixing_c) {
     return [=](std::int64_t i) {
@@ -477,11 +490,16 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
       const double a = im * step_dt;
       vx += a * fx[i], vy += a * fy[i], vz += a * fz[i];
       vxa[i] = vx, vya[i] = vy, vza[i] = vz;
-      x[i] += step_dt * vx, y[i] += step_dt * vy, z[i] += step_dt * vz;
+      const double xi = x[i] + step_dt * vx, yi = y[i] + step_dt * vy, zi = z[i] + step_dt * vz;
+      x[i] = xi, y[i] = yi, z[i] = zi;
+      const double dx = xi - rx[i], dy = yi - ry[i], dz = zi - rz[i];
+      return dx * dx + dy * dy + dz * dz;
     };
   };
-  if (mixing) parallel_for_simd(n, update(std::true_type{}));
-  else parallel_for_simd(n, update(std::false_type{}));
+  const double d2 = mixing ? parallel_for_simd_max(n, update(std::true_type{}))
+                           : parallel_for_simd_max(n, update(std::false_type{}));
+  near_d2_ = measure ? d2 : -1.0;
+  near_gen_ = s.list_generation();
   std::array<double, 6> ahead{};
   for (int w = 0; w < nb; ++w) {
     wv[w] += dt * gw[w] / wall_mass;
@@ -490,6 +508,7 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
   move_boundary(ahead);
   s.dt = dt;
   ++s.step_count;
+  near_step_ = s.step_count;
   s.time += dt;
   ++timing.steps;
   if ((k + 1) % p_.history_interval == 0) h.record(s, 1, 0.0);

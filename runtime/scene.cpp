@@ -272,7 +272,12 @@ void Scene::set_near_reference() {
   last_near_step_ = step_count;
 }
 
-int Scene::lists_due() const {
+const double* Scene::near_reference(int axis) const {
+  if (!near_on_ || xn_.size() != ps.x.size()) return nullptr;
+  return (axis == 0 ? xn_ : axis == 1 ? yn_ : zn_).data();
+}
+
+int Scene::lists_due(double near_d2) const {
   // The common case in one pass over the positions: a near list, walls or a fixed cell.
   if (near_on_ && built_ && x0_.size() == ps.x.size() && xn_.size() == ps.x.size() &&
       domain.length == length0_ && domain.length == lengthn_) {
@@ -282,7 +287,8 @@ int Scene::lists_due() const {
     // decides as the exact test would, reading two reference arrays fewer; when it does not
     // settle it, the exact displacement from x0 does.
     if (near_shift_ >= 0.0 && wall_shift() <= half) {
-      d1 = max_squared_displacement(ps, xn_.data(), yn_.data(), zn_.data());
+      d1 = near_d2 >= 0.0 ? near_d2
+                          : max_squared_displacement(ps, xn_.data(), yn_.data(), zn_.data());
       if (std::sqrt(d1) + near_shift_ >= half * (1.0 - 1e-9))
         d0 = max_squared_displacement(ps, x0_.data(), y0_.data(), z0_.data());
     } else {
@@ -304,8 +310,8 @@ bool Scene::near_quiet() const {
          step_count - last_near_step_ >= 2 * kNearLongSteps;
 }
 
-void Scene::update_lists() {
-  const int due = lists_due();
+void Scene::update_lists(double near_d2) {
+  const int due = lists_due(near_d2);
   if (due == 2) rebuild();
   else if (due == 1) refresh_near();
 }
@@ -479,34 +485,51 @@ void Scene::io(StateIO& a) {
 }
 
 namespace {
-// Pair forces of model M and their sums into the particles' forces (and torques).
+// Pair forces of model M and their sums into the particles' forces (and torques); returns
+// whether the wall forces were added too (by each part of the fused region, for its particles).
 template <class M>
-void pair_forces_for(Scene& s, bool viscous, PairState& st) {
+bool pair_forces_for(Scene& s, bool viscous, PairState& st) {
   if (viscous) {
     pair_forces<M, true>(s.list, s.ps, s.domain, s.material, s.dt, st);
   } else {
 #if !defined(TAMP_OFFLOAD)
-    if (s.simd && pair_forces_gathered<M>(s.list, s.ps, s.domain, s.material, s.dt, st,
-                                          s.simd_isa.c_str()))
-      return;  // gathered as computed
-    if (s.simd)
+    if (s.simd) {
+      Scene* sp = &s;
+      const auto walls = [sp](std::int64_t b0, std::int64_t b1) {
+        wall_forces_range<false>(sp->wall_cand, sp->wall_mask, sp->walls, sp->material, sp->ps,
+                                 sp->wall_fn.data(), sp->wall_gap.data(), b0, b1);
+      };
+      const bool with_walls = s.has_walls && !s.wall_cand.empty();
+      if (with_walls ? pair_forces_gathered<M>(s.list, s.ps, s.domain, s.material, s.dt, st,
+                                               s.simd_isa.c_str(), walls)
+                     : pair_forces_gathered<M>(s.list, s.ps, s.domain, s.material, s.dt, st,
+                                               s.simd_isa.c_str()))
+        return with_walls;  // gathered as computed
       pair_forces_fast<M>(s.list, s.ps, s.domain, s.material, s.dt, st, s.simd_isa.c_str());
-    else
+    } else
 #endif
       pair_forces<M, false>(s.list, s.ps, s.domain, s.material, s.dt, st);
   }
   gather_forces<M::tangential>(s.list, st, s.ps);
+  return false;
 }
 }  // namespace
 
 void Scene::compute_forces() {
   const bool visc = material.normal_damping > 0.0 || material.tangential_damping > 0.0;
+  bool walls_done = false;
   switch (model) {
-    case ContactModel::Frictionless: pair_forces_for<Frictionless>(*this, visc, state); break;
-    case ContactModel::MindlinSliding: pair_forces_for<MindlinSliding>(*this, visc, state); break;
-    case ContactModel::MindlinNoSlip: pair_forces_for<MindlinNoSlip>(*this, visc, state); break;
+    case ContactModel::Frictionless:
+      walls_done = pair_forces_for<Frictionless>(*this, visc, state);
+      break;
+    case ContactModel::MindlinSliding:
+      walls_done = pair_forces_for<MindlinSliding>(*this, visc, state);
+      break;
+    case ContactModel::MindlinNoSlip:
+      walls_done = pair_forces_for<MindlinNoSlip>(*this, visc, state);
+      break;
   }
-  if (has_walls && !wall_cand.empty()) {
+  if (has_walls && !wall_cand.empty() && !walls_done) {
     if (visc)
       wall_forces<true>(wall_cand, wall_mask, walls, material, ps, wall_fn.data(), wall_gap.data());
     else
@@ -662,20 +685,8 @@ std::array<double, 6> wall_forces_total(const Scene& s) {
   if (!s.has_walls) return out;
   // One pass for all six walls (a parallel region costs microseconds at this size); each
   // component is summed in the same blocks and order as a per-wall sum would.
-  struct Sum6 {
-    double w[6] = {0, 0, 0, 0, 0, 0};
-    Sum6& operator+=(const Sum6& o) {
-      for (int k = 0; k < 6; ++k) w[k] += o.w[k];
-      return *this;
-    }
-  };
   const std::int64_t nc = static_cast<std::int64_t>(s.wall_cand.size());
-  const double* fn = s.wall_fn.data();
-  const Sum6 t = block_sum<Sum6>(nc, [&](std::int64_t k) {
-    Sum6 v;
-    for (int w = 0; w < 6; ++w) v.w[w] = fn[6 * k + w];
-    return v;
-  });
+  const WallSum6 t = block_sum<WallSum6>(nc, wall_force_terms(s));
   for (int w = 0; w < 6; ++w) out[w] = t.w[w];
   return out;
 }

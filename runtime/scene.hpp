@@ -81,8 +81,14 @@ struct Scene {
   // One time step: rebuild if needed, forces, integration, wall and cell motion.
   void step();
   // Rebuilds the Verlet list when due, else refreshes the near list when due: what a time
-  // loop calls before computing forces.
-  void update_lists();
+  // loop calls before computing forces. near_d2: the largest squared displacement since the
+  // near list's reference positions (near_reference), if the caller's position update measured
+  // it in the same pass for these very positions (< 0: unknown, measured here).
+  void update_lists(double near_d2 = -1.0);
+  // The near list's reference positions (x, y, z), nullptr where there is no near list; they
+  // change at every rebuild and refresh (list_generation).
+  const double* near_reference(int axis) const;
+  std::int64_t list_generation() const { return rebuilds + near_refreshes; }
   bool needs_rebuild() const;
   // needs_rebuild(), and for a periodic cell that changed since the last rebuild a test that
   // separates its affine map from the particles' own motion. Callers use this one.
@@ -124,7 +130,7 @@ struct Scene {
   bool near_due() const;
   bool near_adaptive() const { return near_max > near_min && near_min > 0.0; }
   bool near_quiet() const;  // adaptive, above near_min and unrefreshed for 2 x kNearLongSteps
-  int lists_due() const;  // 2: rebuild, 1: refresh the near list, 0: neither
+  int lists_due(double near_d2 = -1.0) const;  // 2: rebuild, 1: refresh the near list, 0: neither
   double wall_shift() const;  // largest wall move since the last rebuild, m
   void set_near_reference();  // positions, cell and step of the near list just made
   // Whether a pair apart by more than r_i + r_j + margin at the reference state (positions,
@@ -162,6 +168,23 @@ double unbalanced_ratio(const Scene& s);
 Mat3 love_weber_stress(const Scene& s, bool include_walls);
 // Normal force on each wall from the particles, N (positive: pushed outwards).
 std::array<double, 6> wall_forces_total(const Scene& s);
+// The terms of that sum, candidate by candidate (k in [0, wall_cand.size())), for a caller's
+// own block_sums: the six walls' forces on candidate k.
+struct WallSum6 {
+  double w[6] = {0, 0, 0, 0, 0, 0};
+  WallSum6& operator+=(const WallSum6& o) {
+    for (int k = 0; k < 6; ++k) w[k] += o.w[k];
+    return *this;
+  }
+};
+inline auto wall_force_terms(const Scene& s) {
+  const double* fn = s.wall_fn.data();
+  return [fn](std::int64_t k) {
+    WallSum6 v;
+    for (int w = 0; w < 6; ++w) v.w[w] = fn[6 * k + w];
+    return v;
+  };
+}
 // Per particle: number of particle-particle contacts (overlap > 0), in store order.
 std::vector<std::int32_t> contacts_per_particle(const Scene& s);
 // Critical time step: min over particles of sqrt(m / sum k) (and sqrt(I / sum kt c^2)), s.

@@ -436,6 +436,93 @@ TEST(FusedGather, MatchesKernelThenGatherBitwise) {
   }
 }
 
+// Walls added by each part of the fused region, for its own particles (pair_forces_gathered's
+// part_done, as Scene::compute_forces does), must give the bits of pair forces, gather and then
+// wall_forces over all candidates: particle forces, wall forces and gaps, for any part count.
+TEST(FusedGather, WallsPerPartMatchWallForcesBitwise) {
+  for (bool frictionless : {true, false}) {
+    Scene s = random_mixture(false, 9, frictionless ? ContactModel::Frictionless
+                                                    : ContactModel::MindlinNoSlip);
+    const double L = 0.02, in = 1.1e-3;  // walls pushed into the outer spheres
+    s.walls.position = {in, L - in, in, L - in, in, L - in};
+    s.dt = 2e-8;
+    s.rebuild();
+    ASSERT_GT(s.wall_cand.size(), 50u);
+    const PairState before = s.state;
+    auto run = [&](auto model_tag, int parts) {
+      using M = decltype(model_tag);
+      s.state = before;
+      build_gather_parts(s.list, parts);
+      for (auto* a : {&s.ps.fx, &s.ps.fy, &s.ps.fz}) std::fill(a->begin(), a->end(), 1.0);
+      std::fill(s.wall_fn.begin(), s.wall_fn.end(), 7.0);
+      if (parts == 0) {
+        pair_forces_fast<M>(s.list, s.ps, s.domain, s.material, s.dt, s.state);
+        gather_forces_transposed<M::tangential>(s.list, s.state, s.ps);
+        wall_forces<false>(s.wall_cand, s.wall_mask, s.walls, s.material, s.ps,
+                           s.wall_fn.data(), s.wall_gap.data());
+      } else {
+        EXPECT_TRUE(pair_forces_gathered<M>(
+            s.list, s.ps, s.domain, s.material, s.dt, s.state, nullptr,
+            [&](std::int64_t b0, std::int64_t b1) {
+              wall_forces_range<false>(s.wall_cand, s.wall_mask, s.walls, s.material, s.ps,
+                                       s.wall_fn.data(), s.wall_gap.data(), b0, b1);
+            }));
+      }
+      std::vector<double> out;
+      for (auto* a : {&s.ps.fx, &s.ps.fy, &s.ps.fz}) out.insert(out.end(), a->begin(), a->end());
+      out.insert(out.end(), s.wall_fn.begin(), s.wall_fn.end());
+      out.insert(out.end(), s.wall_gap.begin(), s.wall_gap.end());
+      return out;
+    };
+    auto check = [&](auto tag) {
+      const auto want = run(tag, 0);
+      int touching = 0;
+      for (std::size_t k = 0; k < s.wall_fn.size(); ++k) touching += s.wall_fn[k] > 0.0;
+      EXPECT_GT(touching, 10);
+      for (int parts : {1, 2, 3, 7, 64}) {
+        const auto got = run(tag, parts);
+        ASSERT_EQ(got.size(), want.size());
+        EXPECT_EQ(std::memcmp(got.data(), want.data(), got.size() * sizeof(double)), 0)
+            << parts << " parts, frictionless " << frictionless;
+      }
+    };
+    if (frictionless) check(Frictionless{});
+    else check(MindlinNoSlip{});
+  }
+}
+
+// block_sums gives each sum the bits of its own block_sum, and parallel_for_simd_max the
+// exact max, on 1, 2 and 3 threads; the sums are of terms of mixed magnitude, so any other
+// order of addition would show in the last bits.
+TEST(ParallelHelpers, BlockSumsAndMaxMatchSeparatePasses) {
+  std::mt19937_64 g(3);
+  const std::int64_t n = 10000, m = 5003;
+  std::vector<double> a(n), b(m);
+  for (auto& v : a) v = std::ldexp(static_cast<double>(g() >> 11), -static_cast<int>(g() % 60));
+  for (auto& v : b) v = static_cast<double>(g() >> 11) * 0x1p-40 - 4096.0;
+  const int saved = omp_get_max_threads();
+  for (int threads : {1, 2, 3}) {
+    omp_set_num_threads(threads);
+    const double sa = block_sum<double>(n, [&](std::int64_t i) { return a[i]; });
+    const double sb = block_sum<double>(m, [&](std::int64_t i) { return b[i]; });
+    const auto [ta, tb] = block_sums<double, double>(
+        n, [&](std::int64_t i) { return a[i]; }, m, [&](std::int64_t i) { return b[i]; });
+    EXPECT_EQ(std::memcmp(&sa, &ta, sizeof sa), 0) << threads;
+    EXPECT_EQ(std::memcmp(&sb, &tb, sizeof sb), 0) << threads;
+    std::vector<double> twice(n, 0.0);
+    double* tw = twice.data();
+    const double* pa = a.data();
+    const double mx = parallel_for_simd_max(n, [=](std::int64_t i) {
+      tw[i] = 2.0 * pa[i];  // the element-wise work still happens for every index
+      return pa[i];
+    });
+    EXPECT_EQ(mx, *std::max_element(a.begin(), a.end())) << threads;
+    for (std::int64_t i = 0; i < n; ++i) ASSERT_EQ(twice[i], 2.0 * a[i]);
+  }
+  omp_set_num_threads(saved);
+  EXPECT_EQ(parallel_for_simd_max(0, [](std::int64_t) { return 1.0; }), 0.0);
+}
+
 // The SIMD pair kernel (the widest ISA this CPU has) must reproduce the scalar kernel bit for
 // bit: same operations in the same order, no FMA contraction. Random overlapping spheres of size
 // ratio 9, spinning, with Coulomb sliding active, periodic and between walls.

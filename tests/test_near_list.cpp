@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "kernels/contact_law.hpp"
+#include "kernels/integrate.hpp"
 #include "test_util.hpp"
 
 namespace tamp {
@@ -46,6 +47,39 @@ Scene moving_mixture(bool periodic, ContactModel m) {
     s.ps.vx[i] = 2 * u(), s.ps.vy[i] = 2 * u(), s.ps.vz[i] = 2 * u();
   if (periodic) s.domain.rate = {-20.0, -20.0, -20.0};  // a shrinking cell: the affine test
   return s;
+}
+
+// update_lists(near_d2) with the displacement a caller measured decides as update_lists()
+// does, step after step; a wrong one is used (it forces a refresh), so the hint is consulted.
+TEST(NearList, MeasuredDisplacementHintDecidesAsTheOwnPass) {
+  Scene a = moving_mixture(false, ContactModel::Frictionless);
+  a.near_skin = 0.25 * a.skin;
+  a.rebuild();
+  Scene b = a;
+  int refreshes = 0;
+  for (int k = 0; k < 400; ++k) {
+    const double *xn = a.near_reference(0), *yn = a.near_reference(1), *zn = a.near_reference(2);
+    ASSERT_NE(xn, nullptr);
+    double d2 = 0.0;
+    for (std::int64_t i = 0; i < a.ps.n; ++i) {
+      const double dx = a.ps.x[i] - xn[i], dy = a.ps.y[i] - yn[i], dz = a.ps.z[i] - zn[i];
+      d2 = std::max(d2, dx * dx + dy * dy + dz * dz);
+    }
+    const std::int64_t before = a.list_generation();
+    a.update_lists(d2);
+    b.update_lists();
+    ASSERT_EQ(a.list_generation(), b.list_generation()) << "step " << k;
+    refreshes += a.list_generation() != before;
+    for (Scene* s : {&a, &b}) {
+      s->compute_forces();
+      integrate<false>(s->ps, s->dt, 0.0);
+      ++s->step_count;
+    }
+  }
+  EXPECT_GT(refreshes, 2);
+  const std::int64_t before = a.list_generation();
+  a.update_lists(1e6 * a.near_skin * a.near_skin);
+  EXPECT_GT(a.list_generation(), before);
 }
 
 TEST(NearList, FilterKeepsExactlyThePairsWithinTheNearSkin) {
