@@ -152,7 +152,7 @@ double parallel_for_simd_max(std::int64_t n, const F& f) {
 #pragma omp parallel reduction(max : m)
     {
       F g = f;
-      // The split of schedule(static): the same particles on the same thread as in the
+      // libgomp's split for schedule(static): the same particles on the same thread as in the
       // other loops (a reduction clause cannot name this region's private m on an omp for).
       const std::int64_t nt = omp_get_num_threads(), t = omp_get_thread_num();
       const std::int64_t q = n / nt, extra = n % nt;

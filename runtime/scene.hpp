@@ -64,7 +64,7 @@ struct Scene {
 
   PairList list;
   PairState state;
-  AlignedVector<std::int32_t> wall_cand;
+  AlignedVector<std::int32_t> wall_cand;  // particles in reach of a wall, in index order
   AlignedVector<std::int32_t> wall_mask;  // per candidate: bit k set when wall k is in reach
   std::vector<double> wall_fn, wall_gap;  // per candidate x 6 walls
 
