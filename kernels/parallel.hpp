@@ -84,7 +84,7 @@ namespace detail {
 template <bool Barrier, class F, class G>
 void two_loops(std::int64_t n, const F& f, std::int64_t m, const G& g) {
 #if defined(_OPENMP)
-  if (n + m > 1 && omp_get_max_threads() > 1) {
+  if ((n > 1 || m > 1) && omp_get_max_threads() > 1) {
 #pragma omp parallel
     {
       F f1 = f;

@@ -495,16 +495,14 @@ bool pair_forces_for(Scene& s, bool viscous, PairState& st) {
 #if !defined(TAMP_OFFLOAD)
     if (s.simd) {
       Scene* sp = &s;
-      const auto walls = [sp](std::int64_t b0, std::int64_t b1) {
-        wall_forces_range<false>(sp->wall_cand, sp->wall_mask, sp->walls, sp->material, sp->ps,
-                                 sp->wall_fn.data(), sp->wall_gap.data(), b0, b1);
+      const auto walls = [sp](std::int64_t b0, std::int64_t b1) {  // none: an empty range
+        if (sp->has_walls)
+          wall_forces_range<false>(sp->wall_cand, sp->wall_mask, sp->walls, sp->material,
+                                   sp->ps, sp->wall_fn.data(), sp->wall_gap.data(), b0, b1);
       };
-      const bool with_walls = s.has_walls && !s.wall_cand.empty();
-      if (with_walls ? pair_forces_gathered<M>(s.list, s.ps, s.domain, s.material, s.dt, st,
-                                               s.simd_isa.c_str(), walls)
-                     : pair_forces_gathered<M>(s.list, s.ps, s.domain, s.material, s.dt, st,
-                                               s.simd_isa.c_str()))
-        return with_walls;  // gathered as computed
+      if (pair_forces_gathered<M>(s.list, s.ps, s.domain, s.material, s.dt, st,
+                                  s.simd_isa.c_str(), walls))
+        return true;  // gathered as computed, walls included
       pair_forces_fast<M>(s.list, s.ps, s.domain, s.material, s.dt, st, s.simd_isa.c_str());
     } else
 #endif
