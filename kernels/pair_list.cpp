@@ -143,33 +143,48 @@ Grids make_grids(std::int64_t n, const double* x, const double* y, const double*
   return g;
 }
 
-// Neighbouring cell coordinates along one axis, without duplicates for small periodic grids.
-// reach[0] / reach[2]: whether a partner can lie in the cell below / above (see
-// search_particle); a cell out of reach is left out, the others keep their order.
-int neighbour_cells(int c, int nc, bool periodic, const bool reach[3], int out[3]) {
-  int k = 0;
-  for (int o = -1; o <= 1; ++o) {
-    if (!reach[o + 1]) continue;
-    int v = c + o;
-    if (periodic) {
-      v = ((v % nc) + nc) % nc;
-    } else if (v < 0 || v >= nc) {
-      continue;
-    }
-    bool dup = false;
-    for (int q = 0; q < k; ++q) dup |= out[q] == v;
-    if (!dup) out[k++] = v;
+// The cells along one axis that a sphere at cell coordinate u (in cells from the grid's origin)
+// can have a partner in, for a reach of `reach` cells (the largest centre distance of a pair,
+// plus a margin far above rounding): up to two runs [first, last] of consecutive cells, split
+// where a periodic grid wraps; the whole axis once when the reach covers it. Returns the runs.
+int cell_runs(double u, double reach, int nc, bool periodic, int first[2], int last[2]) {
+  int lo = static_cast<int>(std::floor(u - reach)), hi = static_cast<int>(std::floor(u + reach));
+  if (!periodic) {
+    lo = std::max(lo, 0), hi = std::min(hi, nc - 1);
+    // A sphere outside the grid's extent (clamped cells) still reaches the edge cell.
+    if (lo > nc - 1) lo = nc - 1;
+    if (hi < 0) hi = 0;
+    if (lo > hi) return 0;
+    first[0] = lo, last[0] = hi;
+    return 1;
   }
-  return k;
+  if (hi - lo + 1 >= nc) {
+    first[0] = 0, last[0] = nc - 1;
+    return 1;
+  }
+  lo = ((lo % nc) + nc) % nc, hi = ((hi % nc) + nc) % nc;
+  if (lo <= hi) {
+    first[0] = lo, last[0] = hi;
+    return 1;
+  }
+  first[0] = lo, last[0] = nc - 1;  // wraps: the cells at the top, then those from 0
+  first[1] = 0, last[1] = hi;
+  return 2;
 }
 
+// The partners of p: on its own level those of higher index, on every finer level all (each
+// pair is found once, by its coarser member, or by its lower index within a level). A coarse
+// sphere reaches over several cells of a fine grid; a fine sphere never scans a coarse grid,
+// whose cells hold few spheres that each fine one would test. The order the pairs are found in
+// does not matter: build_pair_list sorts each row.
 template <class Emit>
 void search_particle(std::int32_t p, const Grids& g, const double* x, const double* y,
                      const double* z, const double* r, const Domain& dom, double skin,
                      Emit&& emit) {
   const int lp = g.level_of[p];
   const double xp = x[p], yp = y[p], zp = z[p], rp = r[p];
-  for (int m = 0; m <= lp; ++m) {
+  const int nlev = static_cast<int>(g.levels.size());
+  for (int m = lp; m < nlev; ++m) {
     const Level& L = g.levels[m];
     if (L.members.empty()) continue;
     // A grid of 8 or more cells along an axis keeps the candidates of the cells next to p
@@ -183,27 +198,18 @@ void search_particle(std::int32_t p, const Grids& g, const double* x, const doub
     auto image = [quick, per, len](double d, int a) {
       return quick[a] ? min_image(d, len[a], per[a]) : min_image_for_test(d, len[a], per[a]);
     };
-    // A partner is closer than rp + rmax + skin along each axis. When p's distance to a face of
-    // its cell is more than that, with a margin far above rounding (1e-6 cell), nothing in the
-    // cell beyond that face can be a partner: the cell is not scanned. The pairs found, and
-    // their order, are the same; a fine sphere then scans a few of a coarse grid's cells.
+    // A partner is closer than rp + rmax + skin along each axis: the cells within that reach
+    // of p (margin 1e-6 cell) are scanned, the others cannot hold one.
     const double h = rp + L.rmax + skin;
-    int nb[3][3], cnt[3];
+    int first[3][2], last[3][2], runs[3];
     const double at[3] = {xp, yp, zp};
     for (int a = 0; a < 3; ++a) {
-      const int c = cell_coord(at[a], L, a, dom);
-      // p's place in its cell, in cells from the lower face (periodic: of the image p is in;
-      // a clamped cell: beyond its faces, which only widens the reach).
-      const double u = (at[a] - L.origin[a]) * L.inv_cell[a];
-      const double t = dom.periodic[a] ? u - std::floor(u) : u - c;
-      const double reach_cells = h * L.inv_cell[a] + 1e-6;
-      const bool reach[3] = {!(t > reach_cells), true, !(1.0 - t > reach_cells)};
-      cnt[a] = neighbour_cells(c, L.nc[a], dom.periodic[a], reach, nb[a]);
+      double u = (at[a] - L.origin[a]) * L.inv_cell[a];
+      // Periodic: the image p is in (cell_coord's wrap); the reach is in cells of this axis.
+      if (dom.periodic[a]) u -= L.nc[a] * std::floor(u / L.nc[a]);
+      runs[a] = cell_runs(u, h * L.inv_cell[a] + 1e-6, L.nc[a], dom.periodic[a], first[a],
+                          last[a]);
     }
-    int* cx = nb[0];
-    int* cy = nb[1];
-    int* cz = nb[2];
-    const int nx = cnt[0], ny = cnt[1], nz = cnt[2];
     // In locals: emit writes memory, which could otherwise alias what the loop reads.
     const std::int32_t* mem = L.members.data();
     const double *mx = L.mx.data(), *my = L.my.data(), *mz = L.mz.data(), *mr = L.mr.data();
@@ -219,20 +225,16 @@ void search_particle(std::int32_t p, const Grids& g, const double* x, const doub
         if ((q > skip_upto) & (dx * dx + dy * dy + dz * dz < cut * cut)) emit(q);
       }
     };
-    // Cells in a row along x are adjacent in `members`: when the row's cells are consecutive
-    // (not wrapped), one scan covers them, in the same order as cell by cell.
-    bool consecutive = true;
-    for (int c = 1; c < nx; ++c) consecutive &= cx[c] == cx[c - 1] + 1;
+    // Cells in a row along x are adjacent in `members`: a run of them is one scan.
     const std::int64_t* cs = L.cell_start.data();
-    for (int a = 0; a < nz; ++a)
-      for (int b = 0; b < ny; ++b) {
-        const std::int64_t row = (static_cast<std::int64_t>(cz[a]) * L.nc[1] + cy[b]) * L.nc[0];
-        if (consecutive) {
-          scan(cs[row + cx[0]], cs[row + cx[nx - 1] + 1]);
-        } else {
-          for (int c = 0; c < nx; ++c) scan(cs[row + cx[c]], cs[row + cx[c] + 1]);
-        }
-      }
+    for (int rz = 0; rz < runs[2]; ++rz)
+      for (int cz = first[2][rz]; cz <= last[2][rz]; ++cz)
+        for (int ry = 0; ry < runs[1]; ++ry)
+          for (int cy = first[1][ry]; cy <= last[1][ry]; ++cy) {
+            const std::int64_t row = (static_cast<std::int64_t>(cz) * L.nc[1] + cy) * L.nc[0];
+            for (int rx = 0; rx < runs[0]; ++rx)
+              scan(cs[row + first[0][rx]], cs[row + last[0][rx] + 1]);
+          }
   }
 }
 
@@ -292,6 +294,15 @@ void build_pair_list(std::int64_t n, const double* x, const double* y, const dou
       out.pair_j[o] = fj[k];
       if (!rows_only) out.pair_i[o] = fi[k];
     }
+  }
+  // Each row in ascending second member: an order that depends only on the pairs, not on how
+  // the grids found them, so the force sums (and every result) do not change with the levels,
+  // cell sizes or search direction. Rows are short (insertion sort inside std::sort).
+  {
+    std::int32_t* pj = out.pair_j.data();
+    const std::int64_t* rs = out.row_start.data();
+    TAMP_HOST_PARALLEL_FOR
+    for (std::int64_t a = 0; a < n; ++a) std::sort(pj + rs[a], pj + rs[a + 1]);
   }
   if (rows_only) {
     out.trow_start.clear(), out.tpair.clear();

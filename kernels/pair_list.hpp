@@ -2,16 +2,20 @@
 //
 // Each unordered pair within (r_i + r_j + skin) appears once, in the row of its member of
 // higher index (the second member has the lower index: its data were just read as a row of its
-// own, and the gather can finish a particle's row before any later row subtracts from it).
-// Rows are contiguous so a pair kernel streams through them;
+// own, and the gather can finish a particle's row before any later row subtracts from it),
+// and each row in ascending second member: the list, and so every force sum, depends only on
+// the pairs, not on how the grid search found them. Rows are contiguous so a pair kernel
+// streams through them;
 // the transposed index lists, per particle, the pairs it takes part in as the second member,
 // so forces can be gathered per particle without atomics (deterministic for any thread count).
 //
 // Multi-level grid (Ogarko & Luding 2012): particles are put in size levels (radius ranges of
 // a factor 2); level m has cells of edge >= 2 rmax_m + skin. A particle of level l searches
-// the 27 neighbouring cells of its own level (keeping partners of higher index) and of every
-// coarser level (keeping all). A fine particle never scans a cell sized for the coarsest
-// sphere, so the cost stays O(N) at size ratio 9 instead of O(N * fines per coarse cell).
+// the neighbouring cells of its own level (keeping partners of higher index) and, over as
+// many cells as its reach spans, those of every finer level (keeping all): each cross-level
+// pair is found from its coarse member. A fine particle never scans a cell sized for the
+// coarsest sphere, and the few coarse spheres test only the fines around them, so the cost
+// stays O(N) at size ratio 9 instead of O(N * fines per coarse cell) or O(N * coarse per fine).
 #pragma once
 #include <array>
 #include <cmath>

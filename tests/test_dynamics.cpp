@@ -162,12 +162,14 @@ TEST_P(PairListVsBrute, SamePairsAtBuildAndAfterMoves) {
                                     s.ps.radius.data(), s.domain, s.skin);
       ASSERT_EQ(got, want) << "seed " << seed << " round " << round;
       ASSERT_GT(got.size(), 100u);
-      // Each pair in the row of its member of higher index, rows in order.
+      // Each pair in the row of its member of higher index, rows in order, each row in
+      // ascending second member.
       ASSERT_TRUE(s.list.backward);
       for (std::int64_t a = 0; a < s.ps.n; ++a)
         for (std::int64_t p = s.list.row_start[a]; p < s.list.row_start[a + 1]; ++p) {
           ASSERT_EQ(s.list.pair_i[p], a);
           ASSERT_LT(s.list.pair_j[p], a);
+          if (p > s.list.row_start[a]) ASSERT_LT(s.list.pair_j[p - 1], s.list.pair_j[p]);
         }
       // Move everything randomly (periodic particles may leave the box: rebuild wraps).
       std::mt19937_64 g(seed * 10 + round);
@@ -181,6 +183,44 @@ TEST_P(PairListVsBrute, SamePairsAtBuildAndAfterMoves) {
 
 INSTANTIATE_TEST_SUITE_P(Boundaries, PairListVsBrute,
                          ::testing::Combine(::testing::Bool(), ::testing::Bool()));
+
+// The list depends only on the pairs: one grid, or levels of any ratio and count (coarse
+// spheres then reach over many cells of the fine grids), give the same rows in the same order,
+// so the force sums do not change with the grid. A small periodic box makes the coarse reach
+// wrap around the fine grids.
+TEST(PairList, SameListForAnyGrid) {
+  for (bool periodic : {false, true})
+  for (double box : {0.02, 0.0096})
+  for (std::uint64_t seed = 1; seed <= 2; ++seed) {
+    if (!periodic && box < 0.02) continue;
+    const std::int64_t n = box < 0.02 ? 80 : 600;
+    Scene s = test::empty_scene(n, periodic, box);
+    test::random_spheres(s, box, 0.25e-3, 9.0, seed, periodic ? 0.0 : 1e-3);
+    const double skin = 0.1e-3;
+    auto build = [&](bool multilevel, double ratio, int levels) {
+      GridOptions o;
+      o.multilevel = multilevel, o.level_ratio = ratio, o.max_levels = levels;
+      PairList l;
+      build_pair_list(n, s.ps.x.data(), s.ps.y.data(), s.ps.z.data(), s.ps.radius.data(),
+                      s.domain, skin, o, l);
+      return l;
+    };
+    const PairList want = build(false, 2.0, 1);
+    ASSERT_GT(want.size(), n / 4);
+    for (double ratio : {1.5, 2.0, 3.0})
+      for (int levels : {2, 3, 6}) {
+        const PairList got = build(true, ratio, levels);
+        ASSERT_EQ(got.row_start, want.row_start) << ratio << " " << levels;
+        ASSERT_EQ(got.size(), want.size());
+        EXPECT_EQ(std::memcmp(got.pair_j.data(), want.pair_j.data(),
+                              sizeof(std::int32_t) * got.pair_j.size()), 0)
+            << "periodic " << periodic << " box " << box << " ratio " << ratio << " levels "
+            << levels;
+        EXPECT_EQ(std::memcmp(got.pair_i.data(), want.pair_i.data(),
+                              sizeof(std::int32_t) * got.pair_i.size()), 0);
+      }
+  }
+}
 
 // The search's image without a division: min_image's value to the bit except within rounding
 // of +-L/2, where both images are L/2 away.
@@ -384,10 +424,10 @@ TEST(FusedGather, MatchesKernelThenGatherBitwise) {
     for (std::int64_t i = 0; i < s.ps.n; ++i)
       s.ps.wz[i] = 10.0 * (static_cast<double>(g() >> 11) * 0x1p-53 - 0.5);
     for (int k = 0; k < 20; ++k) s.step();  // springs loaded
-    if (sparse) {
-      for (std::int64_t i = 0; i < s.ps.n; ++i) s.ps.radius[i] *= 0.85;
-      s.step();  // the last step's fn, which picks the sparse walk, with the radii shrunk
-    }
+    // The walk is picked from every 64th pair's fn (sparse_part): radii grown for the dense
+    // case, so that ~16 samples of ~1000 pairs cannot fall under the threshold by chance.
+    for (std::int64_t i = 0; i < s.ps.n; ++i) s.ps.radius[i] *= sparse ? 0.85 : 1.1;
+    s.step();  // the last step's fn, which picks the walk, with the radii changed
     const PairState before = s.state;
     EXPECT_EQ(detail::sparse_part(before.fn.data(), 0, s.list.size(), s.ps.n), sparse);
     auto outputs = [](const Scene& t) {
