@@ -46,20 +46,29 @@ Grids make_grids(std::int64_t n, const double* x, const double* y, const double*
     rmax = std::max(rmax, r[i]);
     rmin = std::min(rmin, r[i]);
   }
-  // Level boundaries: (rmax / ratio^(m+1), rmax / ratio^m]; the last level takes the rest.
-  int nlev = 1;
+  // Levels (top_m / ratio, top_m], top_0 = rmax and top_m+1 the largest radius under level m:
+  // each level starts at a sphere, so a size gap (a gap-graded mixture's fines) puts no
+  // boundary inside one population; the last level takes the rest. The list does not depend
+  // on the levels (rows are sorted), only the search's cost.
+  std::vector<double> bottom;  // lower bound of each level but the last
   if (opt.multilevel) {
-    while (nlev < opt.max_levels && rmax / std::pow(opt.level_ratio, nlev) >= rmin) ++nlev;
+    double top = rmax;
+    while (static_cast<int>(bottom.size()) + 1 < opt.max_levels && top / opt.level_ratio >= rmin) {
+      const double b = top / opt.level_ratio;
+      bottom.push_back(b);
+      double next = 0.0;
+      for (std::int64_t i = 0; i < n; ++i)
+        if (r[i] <= b) next = std::max(next, r[i]);
+      top = next;
+    }
   }
+  const int nlev = static_cast<int>(bottom.size()) + 1;
   Grids g;
   g.level_of.assign(static_cast<std::size_t>(n), 0);
   std::vector<double> lev_rmax(nlev, 0.0);
   for (std::int64_t i = 0; i < n; ++i) {
     int m = 0;
-    if (nlev > 1) {
-      m = static_cast<int>(std::floor(std::log(rmax / r[i]) / std::log(opt.level_ratio)));
-      m = std::clamp(m, 0, nlev - 1);
-    }
+    while (m < nlev - 1 && r[i] <= bottom[m]) ++m;
     g.level_of[i] = m;
     lev_rmax[m] = std::max(lev_rmax[m], r[i]);
   }

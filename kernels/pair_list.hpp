@@ -10,7 +10,8 @@
 // so forces can be gathered per particle without atomics (deterministic for any thread count).
 //
 // Multi-level grid (Ogarko & Luding 2012): particles are put in size levels (radius ranges of
-// a factor 2); level m has cells of edge >= 2 rmax_m + skin. A particle of level l searches
+// a factor 2, each starting at the largest radius below the level above, so a size gap splits
+// no population); level m has cells of edge >= 2 rmax_m + skin. A particle of level l searches
 // the neighbouring cells of its own level (keeping partners of higher index) and, over as
 // many cells as its reach spans, those of every finer level (keeping all): each cross-level
 // pair is found from its coarse member. A fine particle never scans a cell sized for the
