@@ -18,6 +18,14 @@ inline B make_batch(F&& f, std::index_sequence<L...>) {
 // One block of W pairs starting at p (a multiple of W): the kernel's arithmetic, with the
 // torque factors and overlaps stored at index p - qoff of q[0..3] (the pair state's own arrays
 // with qoff = 0, or the fused gather's chunk buffer).
+// Pairs ahead whose second members' particle data a block prefetches: 128 and 256 were the best
+// of 16-512 at 10^5 spheres, Hertz-Mindlin, one thread (docs/performance.md, session 13).
+// Only Hertz-Mindlin (ten arrays gathered per second member) above 4 MiB of gathered particle
+// data (52 000 spheres): at 20 000 spheres, in cache, the hints cost 3-4 % (frictionless at
+// 10^5 gained nothing).
+inline constexpr std::int64_t kPrefetchPairs = 128;
+inline constexpr std::size_t kPrefetchAboveBytes = std::size_t{4} << 20;
+
 template <class Arch, class Model>
 struct BlockKernel {
   using B = xsimd::batch<double, Arch>;
@@ -28,6 +36,8 @@ struct BlockKernel {
   double *fx, *fy, *fz, *fn_out, *sx, *sy, *sz;
   MinImage box;
   double cn_, ct_, mu_, dt_;
+  std::int64_t np_;
+  bool prefetch_;
 
   BlockKernel(const PairList& list, const ParticleStore& ps, const Domain& domain,
               const HertzMaterial& mat, double dt, PairState& st)
@@ -37,7 +47,8 @@ struct BlockKernel {
         fx(st.fx.data()), fy(st.fy.data()), fz(st.fz.data()), fn_out(st.fn.data()),
         sx(st.sx.data()), sy(st.sy.data()), sz(st.sz.data()), box(domain),
         cn_(mat.normal_prefactor()), ct_(mat.tangential_prefactor()), mu_(mat.friction),
-        dt_(dt) {}
+        dt_(dt), np_(list.size()),
+        prefetch_(Model::tangential && ps.n * 10 * sizeof(double) > kPrefetchAboveBytes) {}
 
   [[gnu::always_inline]] void operator()(std::int64_t p, double* qxo, double* qyo, double* qzo,
                                          double* ovo, std::int64_t qoff) const {
@@ -47,6 +58,15 @@ struct BlockKernel {
     const std::int64_t pq = p - qoff;
     const std::int32_t* I = pi + p;
     const std::int32_t* J = pj + p;
+    // The second members' data of the pairs kPrefetchPairs ahead, for the first, middle and
+    // last lane: they lie up to a slab of cells back, where at 10^5 spheres a line has left
+    // L2 since its last use, and no hardware prefetcher follows gathered indices. The i side
+    // streams and needs none. (Hints only: no value changes.)
+    if (prefetch_ && p + kPrefetchPairs + W <= np_) {
+      const std::int32_t* Jp = J + kPrefetchPairs;
+      for (const std::int32_t j : {Jp[0], Jp[W / 2], Jp[W - 1]})
+        for (const double* a : {x, y, z, r, vx, vy, vz, wx, wy, wz}) __builtin_prefetch(a + j);
+    }
     // Relative position, min image exactly as min_image() does it.
     B dx = make_batch<B>([&](std::size_t l) { return x[J[l]] - x[I[l]]; }, Lanes{});
     B dy = make_batch<B>([&](std::size_t l) { return y[J[l]] - y[I[l]]; }, Lanes{});
