@@ -157,20 +157,23 @@ Grids make_grids(std::int64_t n, const double* x, const double* y, const double*
 // plus a margin far above rounding): up to two runs [first, last] of consecutive cells, split
 // where a periodic grid wraps; the whole axis once when the reach covers it. Returns the runs.
 int cell_runs(double u, double reach, int nc, bool periodic, int first[2], int last[2]) {
-  int lo = static_cast<int>(std::floor(u - reach)), hi = static_cast<int>(std::floor(u + reach));
-  if (!periodic) {
-    lo = std::max(lo, 0), hi = std::min(hi, nc - 1);
-    // A sphere outside the grid's extent (clamped cells) still reaches the edge cell.
-    if (lo > nc - 1) lo = nc - 1;
-    if (hi < 0) hi = 0;
-    if (lo > hi) return 0;
-    first[0] = lo, last[0] = hi;
-    return 1;
-  }
-  if (hi - lo + 1 >= nc) {
+  const double lo_d = std::floor(u - reach), hi_d = std::floor(u + reach);
+  // A non-finite position (a run blowing up, which the stability guard then reports) reaches
+  // no cell rather than an undefined one.
+  if (!(hi_d >= lo_d) || !std::isfinite(hi_d - lo_d)) return 0;
+  if (hi_d - lo_d + 1.0 >= nc) {  // in double: a huge sphere's reach overflows an int
     first[0] = 0, last[0] = nc - 1;
     return 1;
   }
+  if (!periodic) {
+    // Clamped in double; a sphere outside the grid's extent still reaches the edge cell.
+    const double top = nc - 1;
+    const int lo = static_cast<int>(std::clamp(lo_d, 0.0, top));
+    const int hi = static_cast<int>(std::clamp(hi_d, 0.0, top));
+    first[0] = lo, last[0] = hi;
+    return 1;
+  }
+  int lo = static_cast<int>(lo_d), hi = static_cast<int>(hi_d);
   lo = ((lo % nc) + nc) % nc, hi = ((hi % nc) + nc) % nc;
   if (lo <= hi) {
     first[0] = lo, last[0] = hi;
