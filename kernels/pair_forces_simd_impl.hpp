@@ -15,9 +15,6 @@ inline B make_batch(F&& f, std::index_sequence<L...>) {
   return B{f(L)...};
 }
 
-// One block of W pairs starting at p (a multiple of W): the kernel's arithmetic, with the
-// torque factors and overlaps stored at index p - qoff of q[0..3] (the pair state's own arrays
-// with qoff = 0, or the fused gather's chunk buffer).
 // Pairs ahead whose second members' particle data a block prefetches: 128 and 256 were the best
 // of 16-512 at 10^5 spheres, Hertz-Mindlin, one thread (docs/performance.md, session 13).
 // Only Hertz-Mindlin (ten arrays gathered per second member) above 4 MiB of gathered particle
@@ -26,6 +23,9 @@ inline B make_batch(F&& f, std::index_sequence<L...>) {
 inline constexpr std::int64_t kPrefetchPairs = 128;
 inline constexpr std::size_t kPrefetchAboveBytes = std::size_t{4} << 20;
 
+// One block of W pairs starting at p (a multiple of W): the kernel's arithmetic, with the
+// torque factors and overlaps stored at index p - qoff of q[0..3] (the pair state's own arrays
+// with qoff = 0, or the fused gather's chunk buffer).
 template <class Arch, class Model>
 struct BlockKernel {
   using B = xsimd::batch<double, Arch>;
