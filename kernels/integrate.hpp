@@ -16,21 +16,14 @@ inline double damped(double f, double v, double alpha) {
   return f - d;
 }
 
-template <bool Rotation, bool Damped = true>
-void integrate_kernel(ParticleStore& ps, double dt, double alpha) {
-  const std::int64_t n = ps.n;
-  double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
-  double *vx = ps.vx.data(), *vy = ps.vy.data(), *vz = ps.vz.data();
-  double *wx = ps.wx.data(), *wy = ps.wy.data(), *wz = ps.wz.data();
-  const double *fx = ps.fx.data(), *fy = ps.fy.data(), *fz = ps.fz.data();
-  const double *tx = ps.tx.data(), *ty = ps.ty.data(), *tz = ps.tz.data();
-  const double *im = ps.inv_mass.data(), *ii = ps.inv_inertia.data();
-  [[maybe_unused]] const std::int64_t nr = Rotation ? n : 0;
-  TAMP_TARGET_FOR_SIMD(map(to : fx[0:n], fy[0:n], fz[0:n], tx[0:nr], ty[0:nr], tz[0:nr], im[0:n],
-                      ii[0:nr])
-                  map(tofrom : x[0:n], y[0:n], z[0:n], vx[0:n], vy[0:n], vz[0:n], wx[0:nr],
-                      wy[0:nr], wz[0:nr]))
-  for (std::int64_t i = 0; i < n; ++i) {
+// The arrays of one integration step, and the update of particle i (an aggregate, so that a
+// device loop builds it from its mapped pointers).
+template <bool Rotation, bool Damped>
+struct IntegrateArrays {
+  double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz;
+  const double *fx, *fy, *fz, *tx, *ty, *tz, *im, *ii;
+  double dt, alpha;
+  void operator()(std::int64_t i) const {
     const double a = im[i] * dt;
     if constexpr (Damped) {
       vx[i] += damped(fx[i], vx[i], alpha) * a;
@@ -57,6 +50,41 @@ void integrate_kernel(ParticleStore& ps, double dt, double alpha) {
       }
     }
   }
+};
+
+template <bool Rotation, bool Damped = true>
+void integrate_kernel(ParticleStore& ps, double dt, double alpha) {
+  const std::int64_t n = ps.n;
+  double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
+  double *vx = ps.vx.data(), *vy = ps.vy.data(), *vz = ps.vz.data();
+  double *wx = ps.wx.data(), *wy = ps.wy.data(), *wz = ps.wz.data();
+  const double *fx = ps.fx.data(), *fy = ps.fy.data(), *fz = ps.fz.data();
+  const double *tx = ps.tx.data(), *ty = ps.ty.data(), *tz = ps.tz.data();
+  const double *im = ps.inv_mass.data(), *ii = ps.inv_inertia.data();
+  [[maybe_unused]] const std::int64_t nr = Rotation ? n : 0;
+  TAMP_TARGET_FOR_SIMD(map(to : fx[0:n], fy[0:n], fz[0:n], tx[0:nr], ty[0:nr], tz[0:nr], im[0:n],
+                      ii[0:nr])
+                  map(tofrom : x[0:n], y[0:n], z[0:n], vx[0:n], vy[0:n], vz[0:n], wx[0:nr],
+                      wy[0:nr], wz[0:nr]))
+  for (std::int64_t i = 0; i < n; ++i)
+    IntegrateArrays<Rotation, Damped>{x,  y,  z,  vx, vy, vz, wx, wy, wz, fx,
+                                      fy, fz, tx, ty, tz, im, ii, dt, alpha}(i);
+}
+
+// integrate_kernel for particles [i0, i1) on the calling thread (host): the same update,
+// element by element, so the same bits in any split.
+template <bool Rotation, bool Damped>
+void integrate_range(ParticleStore& ps, double dt, double alpha, std::int64_t i0,
+                     std::int64_t i1) {
+  const IntegrateArrays<Rotation, Damped> f{
+      ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(), ps.vz.data(),
+      ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.fx.data(), ps.fy.data(), ps.fz.data(),
+      ps.tx.data(), ps.ty.data(), ps.tz.data(), ps.inv_mass.data(), ps.inv_inertia.data(),
+      dt,           alpha};
+#if defined(_OPENMP)
+#pragma omp simd
+#endif
+  for (std::int64_t i = i0; i < i1; ++i) f(i);
 }
 
 // Undamped scenes (alpha = 0) skip the damping arithmetic entirely.

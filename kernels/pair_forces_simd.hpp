@@ -50,6 +50,18 @@ void pair_forces_fast(const PairList& list, const ParticleStore& ps, const Domai
 
 inline constexpr std::int64_t kFusedChunk = 256;  // pairs: ~23 kB of outputs and springs
 
+// Adds the seconds from its construction to its destruction to *out (if not null).
+struct PartClock {
+  double* out;
+  double t0;
+  explicit PartClock(double* o) : out(o), t0(o ? wall_seconds() : 0.0) {}
+  ~PartClock() {
+    if (out) *out += wall_seconds() - t0;
+  }
+  PartClock(const PartClock&) = delete;
+  PartClock& operator=(const PartClock&) = delete;
+};
+
 struct NoPartAfter {  // pair_forces_gathered's default: nothing after a part
   void operator()(std::int64_t, std::int64_t) const {}
 };
@@ -70,10 +82,14 @@ struct NoPartAfter {  // pair_forces_gathered's default: nothing after a part
 // `part_done(b0, b1)` runs on a part's thread once the pair sums of its particles [b0, b1) are
 // final (after its foreign pairs): what else adds to those particles' forces (the walls) joins
 // the region instead of opening its own, and finds the part's particles in its core's cache.
+// `part_seconds` (optional, kPartSecondsStride doubles per part) gains each part's wall time
+// before the barrier, what the other parts wait for (Scene balances the parts with it).
+inline constexpr std::int64_t kPartSecondsStride = 8;  // one cache line a part: no false sharing
 template <class Model, class After = NoPartAfter>
 bool pair_forces_gathered(const PairList& list, ParticleStore& ps, const Domain& domain,
                           const HertzMaterial& mat, double dt, PairState& st,
-                          const char* isa = nullptr, const After& part_done = {}) {
+                          const char* isa = nullptr, const After& part_done = {},
+                          double* part_seconds = nullptr) {
   constexpr bool T = Model::tangential;
   const std::int64_t W = simd_lanes(isa);
   const bool parts_ok = list.part_start.size() >= 2 && list.part_start.back() == ps.n &&
@@ -96,6 +112,7 @@ bool pair_forces_gathered(const PairList& list, ParticleStore& ps, const Domain&
       [=](std::int64_t t) {
         const std::int64_t b0 = ps0[t], b1 = ps0[t + 1];
         if (b0 == b1) return;
+        const PartClock clock(part_seconds ? part_seconds + kPartSecondsStride * t : nullptr);
         const std::int64_t P0 = v.rs[b0], P1 = v.rs[b1];
         // Pairs [p0, p1): the SIMD blocks inside, the scalar kernel for the ends.
         auto kernel = [&](std::int64_t p0, std::int64_t p1, double* const* q,

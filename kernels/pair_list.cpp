@@ -338,11 +338,10 @@ void build_transpose(PairList& out) {
   build_gather_parts(out, max_threads());
 }
 
-void build_gather_parts(PairList& out, int parts) {
+void build_gather_parts(PairList& out, int parts, const PartCost* cost) {
   const std::int64_t n = out.n_particles, npairs = out.size();
   const std::int64_t T =
       std::max<std::int64_t>(1, std::min<std::int64_t>(parts, std::max<std::int64_t>(n, 1)));
-  // Boundaries at rows where the pair count passes t npairs / T.
   out.backward = true;
   for (std::int64_t a = 0; a < n && out.backward; ++a)
     for (std::int64_t p = out.row_start[a]; p < out.row_start[a + 1]; ++p)
@@ -352,10 +351,31 @@ void build_gather_parts(PairList& out, int parts) {
       }
   out.part_start.assign(static_cast<std::size_t>(T + 1), n);
   out.part_start[0] = 0;
-  std::int64_t a = 0;
-  for (std::int64_t t = 1; t < T; ++t) {
-    while (a < n && out.row_start[a] < t * npairs / T) ++a;
-    out.part_start[t] = std::max(a, out.part_start[t - 1]);
+  const bool weighted = cost && cost->start.size() == cost->rate.size() + 1 &&
+                        cost->start.size() >= 2 && cost->start.front() == 0 &&
+                        cost->start.back() == n;
+  if (weighted) {
+    // Boundaries where the cost of the rows before passes t / T of the total.
+    const std::int64_t S = static_cast<std::int64_t>(cost->rate.size());
+    auto row_cost = [&](std::int64_t a, std::int64_t& s) {
+      while (s + 1 < S && a >= cost->start[s + 1]) ++s;
+      return static_cast<double>(out.row_start[a + 1] - out.row_start[a]) * cost->rate[s];
+    };
+    double total = 0.0;
+    for (std::int64_t a = 0, s = 0; a < n; ++a) total += row_cost(a, s);
+    double c = 0.0;
+    std::int64_t t = 1, s = 0;
+    for (std::int64_t a = 0; a < n && t < T; ++a) {
+      while (t < T && c >= total * static_cast<double>(t) / static_cast<double>(T))
+        out.part_start[t++] = a;
+      c += row_cost(a, s);
+    }
+  } else {  // boundaries at rows where the pair count passes t npairs / T
+    std::int64_t a = 0;
+    for (std::int64_t t = 1; t < T; ++t) {
+      while (a < n && out.row_start[a] < t * npairs / T) ++a;
+      out.part_start[t] = std::max(a, out.part_start[t - 1]);
+    }
   }
   std::vector<std::int64_t> part_of(static_cast<std::size_t>(n));
   for (std::int64_t t = 0; t < T; ++t)

@@ -80,9 +80,17 @@ void filter_pair_list(const PairList& in, const double* x, const double* y, cons
 // max_threads() parts.
 void build_transpose(PairList& out);
 
-// The gather partition for `parts` parts of about equal pair counts (any count gives the
-// same forces: only which thread sums which particle changes).
-void build_gather_parts(PairList& out, int parts);
+// Measured cost per pair over ranges of particle indices (the parts of an earlier partition
+// of the same particles): a row in [start[t], start[t + 1]) costs rate[t] per pair, s.
+struct PartCost {
+  std::vector<std::int64_t> start;  // parts + 1, start.back() = particles
+  std::vector<double> rate;         // parts
+};
+
+// The gather partition for `parts` parts of about equal cost: pair counts, or pairs weighted
+// by `cost` where it covers these particles. Any partition gives the same forces to the bit:
+// only which thread sums which particle changes.
+void build_gather_parts(PairList& out, int parts, const PartCost* cost = nullptr);
 
 // Reference O(N^2) search with the same criterion, for tests.
 std::vector<std::pair<std::int32_t, std::int32_t>> brute_force_pairs(

@@ -56,6 +56,15 @@ inline int max_threads() {
 #endif
 }
 
+// Wall-clock seconds from an arbitrary origin (0 without OpenMP).
+inline double wall_seconds() {
+#if defined(_OPENMP)
+  return omp_get_wtime();
+#else
+  return 0.0;
+#endif
+}
+
 // f(i) for i in [0, n) on the OpenMP threads (static schedule), or inline on one thread: an
 // OpenMP region costs a futex system call even with one thread (2-7 us on the 2-core VM, a few
 // per cent of a FIRE step at 8000 spheres). Each thread runs its own copy of f: with captures

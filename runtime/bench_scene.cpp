@@ -76,6 +76,7 @@ BenchResult run_bench_scene(const Packing& p, const BenchOptions& o) {
   r.rebuilds = s.rebuilds;
   r.near_refreshes = s.near_refreshes;
   r.near_pairs = s.list.size();
+  r.part_moves = s.balance.moves();
   r.particle_steps_per_s = r.wall_s > 0 ? static_cast<double>(r.n) * o.steps / r.wall_s : 0.0;
   return r;
 }

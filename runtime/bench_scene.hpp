@@ -25,6 +25,7 @@ struct BenchResult {
   double dt = 0.0;
   long steps = 0, rebuilds = 0, near_refreshes = 0, n = 0;
   long near_pairs = 0;  // pairs the kernels ran over at the end
+  long part_moves = 0;  // times the gather parts moved to balance the threads (PartBalance)
   double wall_s = 0.0;
   std::string kernel;  // the pair kernel that ran: scalar or the SIMD ISA
 };

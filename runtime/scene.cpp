@@ -204,6 +204,7 @@ void Scene::rebuild() {
     for (int a = 0; a < 3; ++a)
       if (!domain.periodic[a]) d.lo[a] = has_walls ? walls.position[2 * a] : 0.0;
     ps.permute(cell_order(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), d, 2.0 * rmean));
+    balance.reset();
   }
   // 4. Pair lists and per-pair state. The old ones go first (the history is saved): a
   // rebuild then needs no more memory than a step.
@@ -222,6 +223,7 @@ void Scene::rebuild() {
     build_pair_list(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain, skin,
                     grid, list);
   }
+  balance.new_list(list);
   state.resize(list.size(), state_tangential_);
   restore_history(hist, *this);
   // 5. Wall candidates and the reference state for the displacement check.
@@ -257,6 +259,7 @@ void Scene::refresh_near() {
   if (state_tangential_) hist = collect_history(*this);
   filter_pair_list(outer_, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain,
                    near_skin, list);
+  balance.new_list(list);
   state.resize(list.size(), state_tangential_);
   restore_history(hist, *this);
   set_near_reference();
@@ -439,7 +442,10 @@ void Scene::io(StateIO& a) {
   a("grid.max_levels", grid.max_levels);
   a("reorder_every", reorder_every);
   io_pair_list(a, "list", list, false);
-  if (!a.saving()) build_gather_parts(list, max_threads());
+  if (!a.saving()) {
+    build_gather_parts(list, max_threads());
+    balance.reset();
+  }
   // Checkpoints written before the near list have none: `list` is their Verlet list.
   if (a.saving() || a.has("near_on")) {
     a("near_on", near_on_);
@@ -485,24 +491,39 @@ void Scene::io(StateIO& a) {
 }
 
 namespace {
+// Particles [b0, b1) advanced by one step (Scene::step's integrate, for one part).
+void integrate_part(Scene& s, std::int64_t b0, std::int64_t b1) {
+  const bool damped = s.local_damping > 0.0;
+  if (s.rotation) {
+    if (damped) integrate_range<true, true>(s.ps, s.dt, s.local_damping, b0, b1);
+    else integrate_range<true, false>(s.ps, s.dt, s.local_damping, b0, b1);
+  } else {
+    if (damped) integrate_range<false, true>(s.ps, s.dt, s.local_damping, b0, b1);
+    else integrate_range<false, false>(s.ps, s.dt, s.local_damping, b0, b1);
+  }
+}
+
 // Pair forces of model M and their sums into the particles' forces (and torques); returns
-// whether the wall forces were added too (by each part of the fused region, for its particles).
+// whether the fused region ran, which added the wall forces too (each part for its
+// particles) and, with `integrate`, advanced each part's particles once their forces were
+// final: after the region's barrier no part reads another's positions.
 template <class M>
-bool pair_forces_for(Scene& s, bool viscous, PairState& st) {
+bool pair_forces_for(Scene& s, bool viscous, PairState& st, bool integrate) {
   if (viscous) {
     pair_forces<M, true>(s.list, s.ps, s.domain, s.material, s.dt, st);
   } else {
 #if !defined(TAMP_OFFLOAD)
     if (s.simd) {
       Scene* sp = &s;
-      const auto walls = [sp](std::int64_t b0, std::int64_t b1) {  // none: an empty range
+      const auto after = [sp, integrate](std::int64_t b0, std::int64_t b1) {  // none: empty
         if (sp->has_walls)
           wall_forces_range<false>(sp->wall_cand, sp->wall_mask, sp->walls, sp->material,
                                    sp->ps, sp->wall_fn.data(), sp->wall_gap.data(), b0, b1);
+        if (integrate) integrate_part(*sp, b0, b1);
       };
       if (pair_forces_gathered<M>(s.list, s.ps, s.domain, s.material, s.dt, st,
-                                  s.simd_isa.c_str(), walls))
-        return true;  // gathered as computed, walls included
+                                  s.simd_isa.c_str(), after, s.balance.seconds(s.list)))
+        return true;
       pair_forces_fast<M>(s.list, s.ps, s.domain, s.material, s.dt, st, s.simd_isa.c_str());
     } else
 #endif
@@ -513,26 +534,30 @@ bool pair_forces_for(Scene& s, bool viscous, PairState& st) {
 }
 }  // namespace
 
-void Scene::compute_forces() {
+void Scene::compute_forces() { forces(false); }
+
+bool Scene::forces(bool integrate) {
   const bool visc = material.normal_damping > 0.0 || material.tangential_damping > 0.0;
-  bool walls_done = false;
+  bool fused = false;
   switch (model) {
     case ContactModel::Frictionless:
-      walls_done = pair_forces_for<Frictionless>(*this, visc, state);
+      fused = pair_forces_for<Frictionless>(*this, visc, state, integrate);
       break;
     case ContactModel::MindlinSliding:
-      walls_done = pair_forces_for<MindlinSliding>(*this, visc, state);
+      fused = pair_forces_for<MindlinSliding>(*this, visc, state, integrate);
       break;
     case ContactModel::MindlinNoSlip:
-      walls_done = pair_forces_for<MindlinNoSlip>(*this, visc, state);
+      fused = pair_forces_for<MindlinNoSlip>(*this, visc, state, integrate);
       break;
   }
-  if (has_walls && !wall_cand.empty() && !walls_done) {
+  if (has_walls && !wall_cand.empty() && !fused) {
     if (visc)
       wall_forces<true>(wall_cand, wall_mask, walls, material, ps, wall_fn.data(), wall_gap.data());
     else
       wall_forces<false>(wall_cand, wall_mask, walls, material, ps, wall_fn.data(), wall_gap.data());
   }
+  balance.after_step(list);
+  return fused && integrate;
 }
 
 void Scene::step() {
@@ -543,9 +568,10 @@ void Scene::step() {
     else refresh_near();
     if (was_attached) device_attach();
   }
-  compute_forces();
-  if (rotation) integrate<true>(ps, dt, local_damping);
-  else integrate<false>(ps, dt, local_damping);
+  if (!forces(/*integrate=*/true)) {
+    if (rotation) integrate<true>(ps, dt, local_damping);
+    else integrate<false>(ps, dt, local_damping);
+  }
   if (has_walls)
     for (int k = 0; k < 6; ++k) walls.position[k] += walls.velocity[k] * dt;
   if (domain.rate != std::array<double, 3>{})

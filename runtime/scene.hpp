@@ -12,6 +12,7 @@
 #include "kernels/pair_list.hpp"
 #include "kernels/particles.hpp"
 #include "kernels/walls.hpp"
+#include "runtime/part_balance.hpp"
 
 namespace tamp {
 
@@ -71,6 +72,9 @@ struct Scene {
   std::int64_t step_count = 0;
   double time = 0.0;
   std::int64_t rebuilds = 0;
+  // The gather parts of the fused pair region, balanced by measured time (no effect on
+  // results; not saved in checkpoints).
+  PartBalance balance;
 
   // Builds contact detection from scratch (keeps tangential history keyed by particle ids).
   void rebuild();
@@ -145,6 +149,9 @@ struct Scene {
   bool built_ = false;
   bool state_tangential_ = false;
   bool attached_ = false;
+  // compute_forces(); with `integrate`, also the step's integration where the fused pair
+  // region could do it (returns whether it did).
+  bool forces(bool integrate);
   template <class F>
   void for_each_device_array(F&& f);
 };

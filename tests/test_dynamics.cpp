@@ -439,10 +439,10 @@ TEST(FusedGather, MatchesKernelThenGatherBitwise) {
         if (!a->empty()) out.insert(out.end(), a->begin(), a->begin() + t.list.size());
       return out;
     };
-    auto run = [&](auto model_tag, bool fused, int parts) {
+    auto run = [&](auto model_tag, bool fused, int parts, const PartCost* cost = nullptr) {
       using M = decltype(model_tag);
       s.state = before;
-      build_gather_parts(s.list, parts);
+      build_gather_parts(s.list, parts, cost);
       for (auto* a : {&s.ps.fx, &s.ps.fy, &s.ps.fz, &s.ps.tx, &s.ps.ty, &s.ps.tz})
         std::fill(a->begin(), a->end(), 1.0);  // stale values must all be overwritten
       if (fused) {
@@ -466,6 +466,18 @@ TEST(FusedGather, MatchesKernelThenGatherBitwise) {
           EXPECT_GT(s.list.foreign.size(), 0u);
         }
       }
+      // Parts of unequal pair counts (PartBalance's): the same bits.
+      const std::int64_t n = s.ps.n;
+      for (const PartCost& c : {PartCost{{0, n / 3, n}, {1.0, 6.0}},
+                                PartCost{{0, n / 2, n}, {7.0, 1.0}},
+                                PartCost{{0, n / 5, n / 2, n}, {1.0, 9.0, 2.0}}}) {
+        const int parts = static_cast<int>(c.rate.size());
+        const auto got = run(tag, true, parts, &c);
+        ASSERT_EQ(got.size(), want.size());
+        EXPECT_EQ(std::memcmp(got.data(), want.data(), got.size() * sizeof(double)), 0)
+            << isa << ", model " << static_cast<int>(model) << ", weighted " << parts
+            << " parts, sparse " << sparse << ", periodic " << periodic;
+      }
     };
     ASSERT_GT(count_contacts(s), sparse ? 40 : 300);
     switch (model) {
@@ -474,6 +486,88 @@ TEST(FusedGather, MatchesKernelThenGatherBitwise) {
       case ContactModel::MindlinNoSlip: check(MindlinNoSlip{}); break;
     }
   }
+}
+
+// Pair costs move the partition's boundaries to equal cost: with rates r0 and r1 on the
+// halves of a uniform partition, each part's rows cost half the total within one row.
+// Costs that do not cover the list's particles are ignored (pair counts).
+TEST(GatherParts, WeightedBoundariesSplitTheCost) {
+  Scene s = random_mixture(true, 7, ContactModel::MindlinNoSlip);
+  s.rebuild();
+  PairList& l = s.list;
+  const std::int64_t n = s.ps.n;
+  build_gather_parts(l, 2);
+  const std::vector<std::int64_t> even = l.part_start;
+  const std::int64_t mid = even[1];
+  auto cost_before = [&](const PartCost& c, std::int64_t a) {  // of rows [0, a)
+    double sum = 0.0;
+    for (std::int64_t b = 0; b < a; ++b)
+      sum += (l.row_start[b + 1] - l.row_start[b]) * (b < c.start[1] ? c.rate[0] : c.rate[1]);
+    return sum;
+  };
+  for (double r1 : {0.25, 1.0, 3.0}) {
+    const PartCost c{{0, mid, n}, {1.0, r1}};
+    build_gather_parts(l, 2, &c);
+    const std::int64_t b = l.part_start[1];
+    const double half = 0.5 * cost_before(c, n);
+    EXPECT_GE(cost_before(c, b), half) << r1;
+    EXPECT_LT(cost_before(c, b - 1), half) << r1;
+    if (r1 > 1.0) EXPECT_GT(b, mid);  // the costlier upper half gets fewer rows
+    if (r1 < 1.0) EXPECT_LT(b, mid);
+    ASSERT_EQ(l.part_start.size(), 3u);
+    EXPECT_EQ(l.part_start[0], 0);
+    EXPECT_EQ(l.part_start[2], n);
+    // The foreign pairs are those of the new boundary: every pair whose row is in part 1
+    // and second member in part 0.
+    std::int64_t foreign = 0;
+    for (std::int64_t a = b; a < n; ++a)
+      for (std::int64_t p = l.row_start[a]; p < l.row_start[a + 1]; ++p) foreign += l.pair_j[p] < b;
+    EXPECT_EQ(static_cast<std::int64_t>(l.foreign.size()), foreign) << r1;
+  }
+  const PartCost wrong{{0, mid, n - 1}, {1.0, 3.0}};
+  build_gather_parts(l, 2, &wrong);
+  EXPECT_EQ(l.part_start, even);
+}
+
+// PartBalance moves the boundaries only when the same part was the slowest, by over the
+// tolerance, in two windows in a row, and then towards equal cost at the measured rates; a
+// new list keeps the measured rates, a reset forgets them.
+TEST(GatherParts, BalanceMovesOnlyOnRepeatedImbalance) {
+  Scene s = random_mixture(true, 7, ContactModel::MindlinNoSlip);
+  s.rebuild();
+  build_gather_parts(s.list, 2);
+  const std::vector<std::int64_t> even = s.list.part_start;
+  PartBalance b;
+  auto window = [&](double t0, double t1) {
+    for (int k = 0; k < PartBalance::kWindow; ++k) {
+      double* sec = b.seconds(s.list);
+      ASSERT_NE(sec, nullptr);
+      sec[0] += t0 / PartBalance::kWindow;
+      sec[kPartSecondsStride] += t1 / PartBalance::kWindow;
+      b.after_step(s.list);
+    }
+  };
+  window(1.0, 1.02);  // within the tolerance
+  window(1.0, 1.02);
+  window(2.0, 1.0);   // part 0 slower, then part 1: a spike each, no move
+  window(1.0, 2.0);
+  EXPECT_EQ(b.moves(), 0);
+  EXPECT_EQ(s.list.part_start, even);
+  window(2.0, 1.0);
+  window(2.0, 1.0);  // part 0 twice: part 0 shrinks
+  EXPECT_EQ(b.moves(), 1);
+  const std::int64_t moved = s.list.part_start[1];
+  EXPECT_LT(moved, even[1]);
+  s.list.part_start = even;  // a new list (same particles) is partitioned at those rates
+  b.new_list(s.list);
+  EXPECT_EQ(s.list.part_start[1], moved);
+  b.reset();
+  build_gather_parts(s.list, 2);
+  b.new_list(s.list);
+  EXPECT_EQ(s.list.part_start, even);
+  PairList one = s.list;
+  build_gather_parts(one, 1);
+  EXPECT_EQ(b.seconds(one), nullptr);  // one part: nothing to balance
 }
 
 // Walls added by each part of the fused region, for its own particles (pair_forces_gathered's
