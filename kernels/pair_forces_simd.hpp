@@ -84,12 +84,15 @@ struct NoPartAfter {  // pair_forces_gathered's default: nothing after a part
 // the region instead of opening its own, and finds the part's particles in its core's cache.
 // `part_seconds` (optional, kPartSecondsStride doubles per part) gains each part's wall time
 // before the barrier, what the other parts wait for (Scene balances the parts with it).
+// `all_done(i0, i1)` (optional) runs after a further barrier, when every force is final, on
+// each thread for its even share of the particles (Scene::step's integration: parts balanced
+// by pair cost can hold very different numbers of particles).
 inline constexpr std::int64_t kPartSecondsStride = 8;  // one cache line a part: no false sharing
-template <class Model, class After = NoPartAfter>
+template <class Model, class After = NoPartAfter, class All = detail::NoRanges>
 bool pair_forces_gathered(const PairList& list, ParticleStore& ps, const Domain& domain,
                           const HertzMaterial& mat, double dt, PairState& st,
                           const char* isa = nullptr, const After& part_done = {},
-                          double* part_seconds = nullptr) {
+                          double* part_seconds = nullptr, const All& all_done = {}) {
   constexpr bool T = Model::tangential;
   const std::int64_t W = simd_lanes(isa);
   const bool parts_ok = list.part_start.size() >= 2 && list.part_start.back() == ps.n &&
@@ -107,9 +110,7 @@ bool pair_forces_gathered(const PairList& list, ParticleStore& ps, const Domain&
   const Domain* dp = &domain;
   const HertzMaterial* mp = &mat;
   PairState* sp = &st;
-  parallel_for_then(
-      parts,
-      [=](std::int64_t t) {
+  const auto own = [=](std::int64_t t) {
         const std::int64_t b0 = ps0[t], b1 = ps0[t + 1];
         if (b0 == b1) return;
         const PartClock clock(part_seconds ? part_seconds + kPartSecondsStride * t : nullptr);
@@ -154,11 +155,13 @@ bool pair_forces_gathered(const PairList& list, ParticleStore& ps, const Domain&
           }
           w.finish();
         }
-      },
-      [=](std::int64_t t) {
-        v.touching_foreign<T>(t);
-        part_done(ps0[t], ps0[t + 1]);
-      });
+      };
+  const auto foreign = [=](std::int64_t t) {
+    v.touching_foreign<T>(t);
+    part_done(ps0[t], ps0[t + 1]);
+  };
+  if constexpr (std::is_same_v<All, detail::NoRanges>) parallel_for_then(parts, own, foreign);
+  else parallel_for_then_ranges(parts, own, foreign, ps.n, all_done);
   return true;
 }
 

@@ -254,7 +254,7 @@ void search_particle(std::int32_t p, const Grids& g, const double* x, const doub
 
 void build_pair_list(std::int64_t n, const double* x, const double* y, const double* z,
                      const double* r, const Domain& dom, double skin, const GridOptions& opt,
-                     PairList& out, bool rows_only) {
+                     PairList& out, bool rows_only, const PartCost* parts_cost) {
   Grids g = make_grids(n, x, y, z, r, dom, skin, opt);
   out.n_particles = n;
   out.skin = skin;
@@ -321,11 +321,11 @@ void build_pair_list(std::int64_t n, const double* x, const double* y, const dou
     out.trow_start.shrink_to_fit(), out.tpair.shrink_to_fit();
     out.pair_i.shrink_to_fit();
   } else {
-    build_transpose(out);
+    build_transpose(out, parts_cost);
   }
 }
 
-void build_transpose(PairList& out) {
+void build_transpose(PairList& out, const PartCost* parts_cost) {
   // Pairs grouped by their second member, in pair order.
   const std::int64_t n = out.n_particles, npairs = out.size();
   out.trow_start.assign(static_cast<std::size_t>(n + 1), 0);
@@ -335,7 +335,7 @@ void build_transpose(PairList& out) {
   std::vector<std::int64_t> fill(out.trow_start.begin(), out.trow_start.end() - 1);
   for (std::int64_t k = 0; k < npairs; ++k)
     out.tpair[fill[out.pair_j[k]]++] = static_cast<std::int32_t>(k);
-  build_gather_parts(out, max_threads());
+  build_gather_parts(out, max_threads(), parts_cost);
 }
 
 void build_gather_parts(PairList& out, int parts, const PartCost* cost) {
@@ -400,7 +400,8 @@ void build_gather_parts(PairList& out, int parts, const PartCost* cost) {
 }
 
 void filter_pair_list(const PairList& in, const double* x, const double* y, const double* z,
-                      const double* r, const Domain& dom, double skin, PairList& out) {
+                      const double* r, const Domain& dom, double skin, PairList& out,
+                      const PartCost* parts_cost) {
   const std::int64_t n = in.n_particles, np = in.size();
   out.n_particles = n;
   out.skin = skin;
@@ -436,7 +437,7 @@ void filter_pair_list(const PairList& in, const double* x, const double* y, cons
         out.pair_j[o++] = in.pair_j[p];
       }
   }
-  build_transpose(out);
+  build_transpose(out, parts_cost);
 }
 
 std::vector<std::pair<std::int32_t, std::int32_t>> brute_force_pairs(

@@ -63,29 +63,33 @@ struct GridOptions {
   int max_levels = 6;
 };
 
-// Builds the pair list for positions x,y,z and radii r (rows_only: row_start and pair_j only,
-// all that filter_pair_list reads; no pair_i or transposed index, to save memory). Throws
-// std::runtime_error when a periodic box is too small for the cut-off (L < 2 (2 rmax + skin)).
-void build_pair_list(std::int64_t n, const double* x, const double* y, const double* z,
-                     const double* r, const Domain& domain, double skin,
-                     const GridOptions& options, PairList& out, bool rows_only = false);
-
-// The pairs of `in` (a list for the same particles) within r_i + r_j + skin at the given
-// positions, in the same row and pair order: the near list of a two-level Verlet scheme, made
-// without a grid search.
-void filter_pair_list(const PairList& in, const double* x, const double* y, const double* z,
-                      const double* r, const Domain& domain, double skin, PairList& out);
-
-// Fills out.trow_start and out.tpair from its rows, and the gather partition for
-// max_threads() parts.
-void build_transpose(PairList& out);
-
 // Measured cost per pair over ranges of particle indices (the parts of an earlier partition
 // of the same particles): a row in [start[t], start[t + 1]) costs rate[t] per pair, s.
 struct PartCost {
   std::vector<std::int64_t> start;  // parts + 1, start.back() = particles
   std::vector<double> rate;         // parts
 };
+
+// Builds the pair list for positions x,y,z and radii r (rows_only: row_start and pair_j only,
+// all that filter_pair_list reads; no pair_i or transposed index, to save memory), with the
+// gather partition for max_threads() parts (weighted by parts_cost, see build_gather_parts). Throws
+// std::runtime_error when a periodic box is too small for the cut-off (L < 2 (2 rmax + skin)).
+void build_pair_list(std::int64_t n, const double* x, const double* y, const double* z,
+                     const double* r, const Domain& domain, double skin,
+                     const GridOptions& options, PairList& out, bool rows_only = false,
+                     const PartCost* parts_cost = nullptr);
+
+// The pairs of `in` (a list for the same particles) within r_i + r_j + skin at the given
+// positions, in the same row and pair order: the near list of a two-level Verlet scheme, made
+// without a grid search.
+void filter_pair_list(const PairList& in, const double* x, const double* y, const double* z,
+                      const double* r, const Domain& domain, double skin, PairList& out,
+                      const PartCost* parts_cost = nullptr);
+
+// Fills out.trow_start and out.tpair from its rows, and the gather partition for
+// max_threads() parts (weighted by parts_cost).
+void build_transpose(PairList& out, const PartCost* parts_cost = nullptr);
+
 
 // The gather partition for `parts` parts of about equal cost: pair counts, or pairs weighted
 // by `cost` where it covers these particles. Any partition gives the same forces to the bit:

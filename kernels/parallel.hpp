@@ -6,6 +6,7 @@
 #pragma once
 #include <cstddef>
 #include <cstdint>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -88,12 +89,27 @@ void parallel_for(std::int64_t n, const F& f) {
 }
 
 namespace detail {
+struct NoRanges {  // two_loops' default third stage: none
+  void operator()(std::int64_t, std::int64_t) const {}
+};
+
+// Thread t's share [i0, i1) of [0, n) in libgomp's split for schedule(static).
+inline void static_share(std::int64_t n, std::int64_t nt, std::int64_t t, std::int64_t& i0,
+                         std::int64_t& i1) {
+  const std::int64_t q = n / nt, extra = n % nt;
+  i0 = t * q + (t < extra ? t : extra);
+  i1 = i0 + q + (t < extra);
+}
+
 // f(i) for i in [0, n), then g(j) for j in [0, m): two static loops in one parallel region,
-// with a barrier between them if g depends on f.
-template <bool Barrier, class F, class G>
-void two_loops(std::int64_t n, const F& f, std::int64_t m, const G& g) {
+// with a barrier between them if g depends on f; then, if H is not NoRanges, a barrier and
+// h(i0, i1) on each thread for its share of [0, k).
+template <bool Barrier, class F, class G, class H = NoRanges>
+void two_loops(std::int64_t n, const F& f, std::int64_t m, const G& g, std::int64_t k = 0,
+               const H& h = {}) {
+  constexpr bool third = !std::is_same_v<H, NoRanges>;
 #if defined(_OPENMP)
-  if ((n > 1 || m > 1) && omp_get_max_threads() > 1) {
+  if ((n > 1 || m > 1 || k > 1) && omp_get_max_threads() > 1) {
 #pragma omp parallel
     {
       F f1 = f;
@@ -105,6 +121,11 @@ void two_loops(std::int64_t n, const F& f, std::int64_t m, const G& g) {
       }
 #pragma omp for schedule(static)
       for (std::int64_t j = 0; j < m; ++j) g1(j);
+      if constexpr (third) {
+        std::int64_t i0, i1;
+        static_share(k, omp_get_num_threads(), omp_get_thread_num(), i0, i1);
+        h(i0, i1);
+      }
     }
     return;
   }
@@ -113,6 +134,7 @@ void two_loops(std::int64_t n, const F& f, std::int64_t m, const G& g) {
   G g1 = g;
   for (std::int64_t i = 0; i < n; ++i) f1(i);
   for (std::int64_t j = 0; j < m; ++j) g1(j);
+  if constexpr (third) h(std::int64_t{0}, k);
 }
 }  // namespace detail
 
@@ -121,6 +143,15 @@ void two_loops(std::int64_t n, const F& f, std::int64_t m, const G& g) {
 template <class F, class G>
 void parallel_for_then(std::int64_t n, const F& f, const G& g) {
   detail::two_loops<true>(n, f, n, g);
+}
+
+// parallel_for_then, and after a further barrier h(i0, i1) on each thread for its share of
+// [0, k) (the split of a static loop over k): a third stage that needs all of g done, in the
+// same region.
+template <class F, class G, class H>
+void parallel_for_then_ranges(std::int64_t n, const F& f, const G& g, std::int64_t k,
+                              const H& h) {
+  detail::two_loops<true>(n, f, n, g, k, h);
 }
 
 // f(i) for i in [0, n) and g(j) for j in [0, m), independent of each other: two static
@@ -163,9 +194,8 @@ double parallel_for_simd_max(std::int64_t n, const F& f) {
       F g = f;
       // libgomp's split for schedule(static): the same particles on the same thread as in the
       // other loops (a reduction clause cannot name this region's private m on an omp for).
-      const std::int64_t nt = omp_get_num_threads(), t = omp_get_thread_num();
-      const std::int64_t q = n / nt, extra = n % nt;
-      const std::int64_t i0 = t * q + (t < extra ? t : extra), i1 = i0 + q + (t < extra);
+      std::int64_t i0, i1;
+      detail::static_share(n, omp_get_num_threads(), omp_get_thread_num(), i0, i1);
       double mt = 0.0;
 #pragma omp simd reduction(max : mt)
       for (std::int64_t i = i0; i < i1; ++i) {

@@ -76,12 +76,10 @@ void PartBalance::after_step(PairList& list) {
   ++moves_;
 }
 
-void PartBalance::new_list(PairList& list) {
-  const std::int64_t T = parts_of(list);
-  if (T >= 2 && static_cast<std::int64_t>(cost_.rate.size()) == T && !cost_.start.empty() &&
-      cost_.start.back() == list.n_particles)
-    build_gather_parts(list, static_cast<int>(T), &cost_);
-  restart();
+const PartCost* PartBalance::cost(std::int64_t particles) const {
+  const bool ok = cost_.rate.size() + 1 == cost_.start.size() && !cost_.rate.empty() &&
+                  cost_.start.back() == particles;
+  return ok ? &cost_ : nullptr;
 }
 
 void PartBalance::reset() {

@@ -28,9 +28,11 @@ class PartBalance {
   // After a step's forces: counts the step, and at the end of a window moves the boundaries
   // of `list` if its parts took unequal times.
   void after_step(PairList& list);
-  // A new list for the same particle order (a rebuild or near refresh): partitioned at the
-  // last measured rates, and a new window.
-  void new_list(PairList& list);
+  // The last measured rates, for a new list of these `particles` in the same order (a
+  // rebuild or near refresh; build_pair_list's parts_cost); null if there are none.
+  const PartCost* cost(std::int64_t particles) const;
+  // A new list was made: a new window.
+  void new_list() { restart(); }
   // The particles were reordered (or loaded): the measured rates no longer apply.
   void reset();
   std::int64_t moves() const { return moves_; }

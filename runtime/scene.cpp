@@ -217,13 +217,13 @@ void Scene::rebuild() {
     build_pair_list(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain, skin,
                     grid, outer_, /*rows_only=*/true);
     filter_pair_list(outer_, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain,
-                     near_skin, list);
+                     near_skin, list, balance.cost(ps.n));
     set_near_reference();
   } else {
     build_pair_list(ps.n, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain, skin,
-                    grid, list);
+                    grid, list, false, balance.cost(ps.n));
   }
-  balance.new_list(list);
+  balance.new_list();
   state.resize(list.size(), state_tangential_);
   restore_history(hist, *this);
   // 5. Wall candidates and the reference state for the displacement check.
@@ -258,8 +258,8 @@ void Scene::refresh_near() {
   std::vector<History> hist;
   if (state_tangential_) hist = collect_history(*this);
   filter_pair_list(outer_, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain,
-                   near_skin, list);
-  balance.new_list(list);
+                   near_skin, list, balance.cost(ps.n));
+  balance.new_list();
   state.resize(list.size(), state_tangential_);
   restore_history(hist, *this);
   set_near_reference();
@@ -491,7 +491,7 @@ void Scene::io(StateIO& a) {
 }
 
 namespace {
-// Particles [b0, b1) advanced by one step (Scene::step's integrate, for one part).
+// Particles [b0, b1) advanced by one step (Scene::step's integrate, for one thread's share).
 void integrate_part(Scene& s, std::int64_t b0, std::int64_t b1) {
   const bool damped = s.local_damping > 0.0;
   if (s.rotation) {
@@ -505,8 +505,8 @@ void integrate_part(Scene& s, std::int64_t b0, std::int64_t b1) {
 
 // Pair forces of model M and their sums into the particles' forces (and torques); returns
 // whether the fused region ran, which added the wall forces too (each part for its
-// particles) and, with `integrate`, advanced each part's particles once their forces were
-// final: after the region's barrier no part reads another's positions.
+// particles) and, with `integrate`, advanced the particles once every force was final (no
+// other parallel region a step).
 template <class M>
 bool pair_forces_for(Scene& s, bool viscous, PairState& st, bool integrate) {
   if (viscous) {
@@ -515,14 +515,17 @@ bool pair_forces_for(Scene& s, bool viscous, PairState& st, bool integrate) {
 #if !defined(TAMP_OFFLOAD)
     if (s.simd) {
       Scene* sp = &s;
-      const auto after = [sp, integrate](std::int64_t b0, std::int64_t b1) {  // none: empty
+      const auto walls = [sp](std::int64_t b0, std::int64_t b1) {  // none: an empty range
         if (sp->has_walls)
           wall_forces_range<false>(sp->wall_cand, sp->wall_mask, sp->walls, sp->material,
                                    sp->ps, sp->wall_fn.data(), sp->wall_gap.data(), b0, b1);
-        if (integrate) integrate_part(*sp, b0, b1);
       };
-      if (pair_forces_gathered<M>(s.list, s.ps, s.domain, s.material, s.dt, st,
-                                  s.simd_isa.c_str(), after, s.balance.seconds(s.list)))
+      const auto advance = [sp](std::int64_t i0, std::int64_t i1) { integrate_part(*sp, i0, i1); };
+      double* const seconds = s.balance.seconds(s.list);
+      if (integrate ? pair_forces_gathered<M>(s.list, s.ps, s.domain, s.material, s.dt, st,
+                                              s.simd_isa.c_str(), walls, seconds, advance)
+                    : pair_forces_gathered<M>(s.list, s.ps, s.domain, s.material, s.dt, st,
+                                              s.simd_isa.c_str(), walls, seconds))
         return true;
       pair_forces_fast<M>(s.list, s.ps, s.domain, s.material, s.dt, st, s.simd_isa.c_str());
     } else

@@ -558,13 +558,13 @@ TEST(GatherParts, BalanceMovesOnlyOnRepeatedImbalance) {
   EXPECT_EQ(b.moves(), 1);
   const std::int64_t moved = s.list.part_start[1];
   EXPECT_LT(moved, even[1]);
-  s.list.part_start = even;  // a new list (same particles) is partitioned at those rates
-  b.new_list(s.list);
+  // A new list (same particles) is partitioned at those rates.
+  ASSERT_NE(b.cost(s.ps.n), nullptr);
+  EXPECT_EQ(b.cost(s.ps.n + 1), nullptr);
+  build_gather_parts(s.list, 2, b.cost(s.ps.n));
   EXPECT_EQ(s.list.part_start[1], moved);
   b.reset();
-  build_gather_parts(s.list, 2);
-  b.new_list(s.list);
-  EXPECT_EQ(s.list.part_start, even);
+  EXPECT_EQ(b.cost(s.ps.n), nullptr);
   PairList one = s.list;
   build_gather_parts(one, 1);
   EXPECT_EQ(b.seconds(one), nullptr);  // one part: nothing to balance
