@@ -435,7 +435,7 @@ struct GatherView {
 // outputs, a stretch of pairs at a time: the one-pass gather's operations in its order, so the
 // same bits, with a row's running sums kept across stretches. The torque factors of a stretch
 // are read at index p - qoff of q (the kernel's chunk buffer, or the pair state itself).
-template <bool Torques>
+template <bool Torques, std::int64_t Stride = 0>
 struct RowWalk {
   GatherView v;
   std::int64_t a, b0, b1, parts;  // a: the row being summed
@@ -446,15 +446,21 @@ struct RowWalk {
   // Pairs [p0, p1), the next of this part's pairs. A pair whose second member belongs to an
   // earlier part is left to that part's pass over its foreign pairs; where its torque factors
   // are only in q, they are copied to `keep` (the pair state's arrays) for that pass.
-  // Everything in locals: stores through the double pointers could alias members, which the
-  // compiler would then reload after each store.
+  // With `keep`, q is the kernel's chunk buffer (Stride > 0): its four rows, Stride doubles
+  // apart, are read from one base register (the walk spills registers at 10^5 spheres).
   void pairs(std::int64_t p0, std::int64_t p1, const double* const* q, std::int64_t qoff,
              double* const* keep) {
+    if (Stride > 0 && keep) walk<true>(p0, p1, q, qoff, keep);
+    else walk<false>(p0, p1, q, qoff, keep);
+  }
+  // Everything in locals: stores through the double pointers could alias members, which the
+  // compiler would then reload after each store.
+  template <bool Buffer>
+  void walk(std::int64_t p0, std::int64_t p1, const double* const* q, std::int64_t qoff,
+            double* const* keep) {
     const GatherView u = v;
+    const double* const qb = q[0] - qoff;  // Buffer: row k of pair p at qb[p + k Stride]
     const double *qx = q[0], *qy = q[1], *qz = q[2], *ov = q[3];
-    double* const kx = keep ? keep[0] : nullptr;
-    double *const ky = keep ? keep[1] : nullptr, *const kz = keep ? keep[2] : nullptr,
-                  *const ko = keep ? keep[3] : nullptr;
     const std::int64_t lo = parts == 1 ? 0 : b0, last = b1;
     std::int64_t r = a;
     double gx = g[0], gy = g[1], gz = g[2], hx = g[3], hy = g[4], hz = g[5];
@@ -469,8 +475,12 @@ struct RowWalk {
         gz += fzp;
         double qxp = 0, qyp = 0, qzp = 0, ovp = 0;
         if constexpr (Torques) {
-          const std::int64_t k = p - qoff;
-          qxp = qx[k], qyp = qy[k], qzp = qz[k], ovp = ov[k];
+          if constexpr (Buffer) {
+            qxp = qb[p], qyp = qb[p + Stride], qzp = qb[p + 2 * Stride], ovp = qb[p + 3 * Stride];
+          } else {
+            const std::int64_t k = p - qoff;
+            qxp = qx[k], qyp = qy[k], qzp = qz[k], ovp = ov[k];
+          }
           const double c = rad - 0.5 * ovp;  // the kernel's ci, to the bit
           hx += c * qxp;
           hy += c * qyp;
@@ -480,7 +490,7 @@ struct RowWalk {
         if (j >= lo) {
           u.second<Torques>(j, fxp, fyp, fzp, qxp, qyp, qzp, ovp);
         } else if constexpr (Torques) {
-          if (kx) kx[p] = qxp, ky[p] = qyp, kz[p] = qzp, ko[p] = ovp;
+          if (keep) keep[0][p] = qxp, keep[1][p] = qyp, keep[2][p] = qzp, keep[3][p] = ovp;
         }
       }
       if (e < end) break;  // the row goes on in the next stretch

@@ -144,9 +144,11 @@ bool pair_forces_gathered(const PairList& list, ParticleStore& ps, const Domain&
           else v.rows<false, false, false>(t, parts, b0, b1);
         } else {
           constexpr std::int64_t kBuf = kFusedChunk + 64;
+          // Torque factors and overlaps, rows kBuf apart: the walk reads all four from one
+          // base register.
           alignas(64) double buf[4][kBuf];
           double* const q[4] = {buf[0], buf[1], buf[2], buf[3]};
-          detail::RowWalk<T> w(v, b0, b1, parts);
+          detail::RowWalk<T, kBuf> w(v, b0, b1, parts);
           auto walk = [&](std::int64_t p0, std::int64_t p1, const double* const* qq,
                           std::int64_t qoff, double* const* kp) { w.pairs(p0, p1, qq, qoff, kp); };
           for (std::int64_t q0 = P0, q1; q0 < P1; q0 = q1) {
