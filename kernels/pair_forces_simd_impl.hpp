@@ -3,6 +3,7 @@
 // indices do not fit xsimd's batch types, and are no faster on the CPUs measured).
 #pragma once
 #include <cstdint>
+#include <type_traits>
 #include <utility>
 #include <xsimd/xsimd.hpp>
 
@@ -14,6 +15,49 @@ template <class B, class F, std::size_t... L>
 inline B make_batch(F&& f, std::index_sequence<L...>) {
   return B{f(L)...};
 }
+
+// The first members' data of a block of pairs. Pairs lie in row order, so a block's first
+// members ascend, and where they span fewer than W consecutive particles (each row in the
+// block holds one of its pairs; only rows without pairs between them widen the span) each
+// array is one load of W consecutive values and one lane permutation, instead of W loads
+// and inserts: the same values. Other blocks, and the other ISAs, load lane by lane (AVX2's
+// permutation of 32-bit halves made the 100k Hertz-Mindlin step 4 % slower, session 14).
+template <class Arch>
+struct FirstMembers {
+  using B = xsimd::batch<double, Arch>;
+  static constexpr std::size_t W = B::size;
+  const std::int32_t* I;
+#if defined(__AVX512F__)
+  static constexpr bool kPermute = std::is_same_v<Arch, xsimd::avx512f>;
+  __m512i idx;  // lane l: I[l] - i0
+#else
+  static constexpr bool kPermute = false;
+#endif
+  std::int32_t i0 = 0;
+  bool run = false;  // the block's first members lie in [i0, i0 + W)
+  FirstMembers(const std::int32_t* first, std::int64_t n) : I(first) {
+#if defined(__AVX512F__)
+    if constexpr (kPermute) {
+      i0 = I[0];
+      run = I[W - 1] - i0 < static_cast<std::int32_t>(W) &&
+            i0 + static_cast<std::int64_t>(W) <= n;
+      if (run)
+        idx = _mm512_sub_epi64(
+            _mm512_cvtepi32_epi64(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(I))),
+            _mm512_set1_epi64(i0));
+    }
+#else
+    (void)n;
+#endif
+  }
+  B operator()(const double* a) const {
+#if defined(__AVX512F__)
+    if constexpr (kPermute)
+      if (run) return B(_mm512_permutexvar_pd(idx, _mm512_loadu_pd(a + i0)));
+#endif
+    return make_batch<B>([&](std::size_t l) { return a[I[l]]; }, std::make_index_sequence<W>{});
+  }
+};
 
 // Pairs ahead whose second members' particle data a block prefetches: 128 and 256 were the best
 // of 16-512 at 10^5 spheres, Hertz-Mindlin, one thread (docs/performance.md, session 13).
@@ -36,7 +80,7 @@ struct BlockKernel {
   double *fx, *fy, *fz, *fn_out, *sx, *sy, *sz;
   MinImage box;
   double cn_, ct_, mu_, dt_;
-  std::int64_t np_;
+  std::int64_t np_, n_;
   bool prefetch_;
 
   BlockKernel(const PairList& list, const ParticleStore& ps, const Domain& domain,
@@ -47,7 +91,7 @@ struct BlockKernel {
         fx(st.fx.data()), fy(st.fy.data()), fz(st.fz.data()), fn_out(st.fn.data()),
         sx(st.sx.data()), sy(st.sy.data()), sz(st.sz.data()), box(domain),
         cn_(mat.normal_prefactor()), ct_(mat.tangential_prefactor()), mu_(mat.friction),
-        dt_(dt), np_(list.size()),
+        dt_(dt), np_(list.size()), n_(ps.n),
         prefetch_(Model::tangential && ps.n * 10 * sizeof(double) > kPrefetchAboveBytes) {}
 
   [[gnu::always_inline]] void operator()(std::int64_t p, double* qxo, double* qyo, double* qzo,
@@ -67,15 +111,19 @@ struct BlockKernel {
       for (const std::int32_t j : {Jp[0], Jp[W / 2], Jp[W - 1]})
         for (const double* a : {x, y, z, r, vx, vy, vz, wx, wy, wz}) __builtin_prefetch(a + j);
     }
+    const FirstMembers<Arch> gi(I, n_);
+    auto gj = [&](const double* a) {
+      return make_batch<B>([&](std::size_t l) { return a[J[l]]; }, Lanes{});
+    };
     // Relative position, min image exactly as min_image() does it.
-    B dx = make_batch<B>([&](std::size_t l) { return x[J[l]] - x[I[l]]; }, Lanes{});
-    B dy = make_batch<B>([&](std::size_t l) { return y[J[l]] - y[I[l]]; }, Lanes{});
-    B dz = make_batch<B>([&](std::size_t l) { return z[J[l]] - z[I[l]]; }, Lanes{});
+    B dx = gj(x) - gi(x);
+    B dy = gj(y) - gi(y);
+    B dz = gj(z) - gi(z);
     if (box.px) dx = dx - lx * xsimd::floor(dx / lx + half);
     if (box.py) dy = dy - ly * xsimd::floor(dy / ly + half);
     if (box.pz) dz = dz - lz * xsimd::floor(dz / lz + half);
-    const B ri = make_batch<B>([&](std::size_t l) { return r[I[l]]; }, Lanes{});
-    const B rj = make_batch<B>([&](std::size_t l) { return r[J[l]]; }, Lanes{});
+    const B ri = gi(r);
+    const B rj = gj(r);
     const B rsum = ri + rj;
     const B d2 = dx * dx + dy * dy + dz * dz;
     const auto touching = d2 < rsum * rsum;
@@ -98,20 +146,11 @@ struct BlockKernel {
     B Fx = -fe * nx, Fy = -fe * ny, Fz = -fe * nz;
     if constexpr (Model::tangential) {
       const B ci = ri - half * overlap, cj = rj - half * overlap;
-      auto gi = [&](const double* a) {
-        return make_batch<B>([&](std::size_t l) { return a[I[l]]; }, Lanes{});
-      };
-      auto gj = [&](const double* a) {
-        return make_batch<B>([&](std::size_t l) { return a[J[l]]; }, Lanes{});
-      };
       const B wsx = ci * gi(wx) + cj * gj(wx), wsy = ci * gi(wy) + cj * gj(wy),
               wsz = ci * gi(wz) + cj * gj(wz);
-      B ux = make_batch<B>([&](std::size_t l) { return vx[J[l]] - vx[I[l]]; }, Lanes{}) -
-             (wsy * nz - wsz * ny);
-      B uy = make_batch<B>([&](std::size_t l) { return vy[J[l]] - vy[I[l]]; }, Lanes{}) -
-             (wsz * nx - wsx * nz);
-      B uz = make_batch<B>([&](std::size_t l) { return vz[J[l]] - vz[I[l]]; }, Lanes{}) -
-             (wsx * ny - wsy * nx);
+      B ux = (gj(vx) - gi(vx)) - (wsy * nz - wsz * ny);
+      B uy = (gj(vy) - gi(vy)) - (wsz * nx - wsx * nz);
+      B uz = (gj(vz) - gi(vz)) - (wsx * ny - wsy * nx);
       if (box.deforming) {
         ux = ux + B(box.ex) * dx;
         uy = uy + B(box.ey) * dy;
