@@ -57,8 +57,8 @@ int bench_scene_main(const std::string& path, const tamp::BenchOptions& o, bool 
   } else {
     std::cout << "n=" << r.n << " steps=" << r.steps << " dt=" << r.dt << " contacts=" << r.contacts
               << " rebuilds=" << r.rebuilds << " near_refreshes=" << r.near_refreshes
-              << " near_pairs=" << r.near_pairs << " part_moves=" << r.part_moves << " wall_s=" << r.wall_s << " kernel=" << r.kernel
-              << "\n";
+              << " near_pairs=" << r.near_pairs << " part_moves=" << r.part_moves
+              << " wall_s=" << r.wall_s << " kernel=" << r.kernel << "\n";
     std::printf("particle_steps_per_s=%.6g\n", r.particle_steps_per_s);
   }
   return 0;

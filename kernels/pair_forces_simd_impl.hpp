@@ -1,6 +1,7 @@
 // The body of pair_forces_simd for one xsimd architecture; included by simd_<arch>.cpp only.
 // Lanes are pairs. Particle data are gathered lane by lane (hardware gathers with 32-bit
-// indices do not fit xsimd's batch types, and are no faster on the CPUs measured).
+// indices do not fit xsimd's batch types, and are no faster on the CPUs measured), except a
+// block's first members where FirstMembers can permute one contiguous load.
 #pragma once
 #include <cstdint>
 #include <type_traits>

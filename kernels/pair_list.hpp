@@ -72,8 +72,9 @@ struct PartCost {
 
 // Builds the pair list for positions x,y,z and radii r (rows_only: row_start and pair_j only,
 // all that filter_pair_list reads; no pair_i or transposed index, to save memory), with the
-// gather partition for max_threads() parts (weighted by parts_cost, see build_gather_parts). Throws
-// std::runtime_error when a periodic box is too small for the cut-off (L < 2 (2 rmax + skin)).
+// gather partition for max_threads() parts (weighted by parts_cost, see build_gather_parts).
+// Throws std::runtime_error when a periodic box is too small for the cut-off
+// (L < 2 (2 rmax + skin)).
 void build_pair_list(std::int64_t n, const double* x, const double* y, const double* z,
                      const double* r, const Domain& domain, double skin,
                      const GridOptions& options, PairList& out, bool rows_only = false,
@@ -89,7 +90,6 @@ void filter_pair_list(const PairList& in, const double* x, const double* y, cons
 // Fills out.trow_start and out.tpair from its rows, and the gather partition for
 // max_threads() parts (weighted by parts_cost).
 void build_transpose(PairList& out, const PartCost* parts_cost = nullptr);
-
 
 // The gather partition for `parts` parts of about equal cost: pair counts, or pairs weighted
 // by `cost` where it covers these particles. Any partition gives the same forces to the bit:

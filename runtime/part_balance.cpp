@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "kernels/pair_forces_simd.hpp"
 
@@ -33,7 +34,8 @@ void PartBalance::after_step(PairList& list) {
   const std::int64_t T = parts_of(list);
   if (T < 2 || seconds_.size() != static_cast<std::size_t>(T * kPartSecondsStride)) return;
   if (++steps_ < kWindow) return;
-  std::vector<double> tau(static_cast<std::size_t>(T));
+  std::vector<double>& tau = current_;  // reused: no allocation per window
+  tau.resize(static_cast<std::size_t>(T));
   double sum = 0.0;
   std::int64_t slowest = 0;
   for (std::int64_t t = 0; t < T; ++t) {
@@ -50,7 +52,7 @@ void PartBalance::after_step(PairList& list) {
   // over the tolerance in two windows in a row, at the rates of both windows together.
   if (!over || slowest != pending_ || previous_.size() != tau.size()) {
     pending_ = over ? slowest : -1;
-    previous_ = tau;
+    std::swap(previous_, current_);
     return;
   }
   pending_ = -1;

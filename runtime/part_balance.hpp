@@ -5,9 +5,10 @@
 // blocks of skin pairs are skipped, rows whose partners another core wrote cost cache
 // transfers, and the two cores of a VM do not run at the same speed. Each part's time before
 // the barrier is summed over windows of kWindow steps; when the same part was the slowest, by
-// over kTolerance of the mean, in two windows in a row, the boundaries move so that the rows cost the same at each part's
-// measured time per pair. Which thread sums which particle is all that changes: forces keep
-// their bits (FusedGather tests), so a run's results do not depend on these timings.
+// over kTolerance of the mean, in two windows in a row, the boundaries move so that the rows
+// cost the same at each part's measured time per pair. Which thread sums which particle is
+// all that changes: forces keep their bits (FusedGather tests), so a run's results do not
+// depend on these timings.
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -41,7 +42,7 @@ class PartBalance {
   AlignedVector<double> seconds_;  // kPartSecondsStride per part
   int steps_ = 0;
   std::int64_t pending_ = -1;      // the slowest part of the last window if it was over, else -1
-  std::vector<double> previous_;   // the last window's times per part, s
+  std::vector<double> current_, previous_;  // this and the last window's times per part, s
   PartCost cost_;                  // the last measured rates and the parts they were timed on
   std::int64_t moves_ = 0;
   void restart();
