@@ -426,7 +426,12 @@ struct GatherView {
   // The touching pairs of later parts whose second member part t owns, in pair order.
   template <bool Torques>
   void touching_foreign(std::int64_t t) const {
-    for (std::int64_t k = fs[2 * t + 1]; k < fs[2 * t + 2]; ++k)
+    touching_foreign<Torques>(fs[2 * t + 1], fs[2 * t + 2]);
+  }
+  // The touching pairs of foreign[k0, k1) (a part's, or a slice of them: PairList::foreign_cut).
+  template <bool Torques>
+  void touching_foreign(std::int64_t k0, std::int64_t k1) const {
+    for (std::int64_t k = k0; k < k1; ++k)
       if (!apart(fn, fg[k])) second<Torques>(fg[k]);
   }
 };

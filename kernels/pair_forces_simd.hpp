@@ -68,8 +68,10 @@ struct NoPartAfter {  // pair_forces_gathered's default: nothing after a part
 
 // The pair forces and their gather into particle forces (and torques) in one parallel region
 // (host, SIMD, non-viscous), for a list with the host gather partition (list.backward); each
-// part's thread computes the part's own pairs, sums its rows, and after the one barrier adds
-// the pairs of later parts whose second member it owns. Mindlin models: a chunk of pairs at a
+// part's thread computes the part's own pairs and sums its rows; after the barrier, thread u
+// adds slice u of every part's foreign pairs (those of later parts whose second member the
+// part owns, PairList::foreign_cut), so that no thread waits while another adds them all
+// (20k spheres, 2 threads: 26 us a step on part 0 alone, 1.055x when shared). Mindlin models: a chunk of pairs at a
 // time, the chunk's rows summed while its outputs are in L1, so the torque factors never go to
 // memory (only those of pairs gathered across a part boundary). Frictionless: the part's pairs,
 // then its rows (all the outputs go to memory anyway; chunking measured slower), one region
@@ -79,9 +81,9 @@ struct NoPartAfter {  // pair_forces_gathered's default: nothing after a part
 // Same kernel, same sums in the same order: the bits of pair_forces_fast + gather_forces.
 // Returns false (and does nothing) where it does not apply: no SIMD kernel on this CPU, or a
 // list without the partition for these particles.
-// `part_done(b0, b1)` runs on a part's thread once the pair sums of its particles [b0, b1) are
-// final (after its foreign pairs): what else adds to those particles' forces (the walls) joins
-// the region instead of opening its own, and finds the part's particles in its core's cache.
+// `part_done(b0, b1)` runs on a slice's thread once the pair sums of the slice's particles
+// [b0, b1) are final (after their foreign pairs): what else adds to those particles' forces
+// (the walls) joins the region instead of opening its own.
 // `part_seconds` (optional, kPartSecondsStride doubles per part) gains each part's wall time
 // before the barrier, what the other parts wait for (Scene balances the parts with it).
 // `all_done(i0, i1)` (optional) runs after a further barrier, when every force is final, on
@@ -98,7 +100,10 @@ bool pair_forces_gathered(const PairList& list, ParticleStore& ps, const Domain&
   const bool parts_ok = list.part_start.size() >= 2 && list.part_start.back() == ps.n &&
                         list.backward && list.pair_i.size() == list.pair_j.size() &&
                         static_cast<std::int64_t>(list.row_start.size()) == ps.n + 1 &&
-                        st.fn.size() >= static_cast<std::size_t>(list.size());
+                        st.fn.size() >= static_cast<std::size_t>(list.size()) &&
+                        list.foreign_cut.size() == list.part_start.size() *
+                                                       (list.part_start.size() - 1) &&
+                        list.foreign_split.size() == list.foreign_cut.size();
   if (W <= 0 || !parts_ok || kFusedChunk % W != 0) return false;
   const detail::GatherView v(list, st, ps);
   const bool one_pass = gather_one_pass(list, T);
@@ -158,9 +163,14 @@ bool pair_forces_gathered(const PairList& list, ParticleStore& ps, const Domain&
           w.finish();
         }
       };
-  const auto foreign = [=](std::int64_t t) {
-    v.touching_foreign<T>(t);
-    part_done(ps0[t], ps0[t + 1]);
+  // Slice u of every part's foreign pairs, then what else adds to the slice's particles.
+  const std::int64_t* cut = list.foreign_cut.data();
+  const std::int64_t* split = list.foreign_split.data();
+  const auto foreign = [=](std::int64_t u) {
+    for (std::int64_t t = 0, o = u; t < parts; ++t, o += parts + 1) {
+      v.touching_foreign<T>(cut[o], cut[o + 1]);
+      if (split[o] < split[o + 1]) part_done(split[o], split[o + 1]);
+    }
   };
   if constexpr (std::is_same_v<All, detail::NoRanges>) parallel_for_then(parts, own, foreign);
   else parallel_for_then_ranges(parts, own, foreign, ps.n, all_done);

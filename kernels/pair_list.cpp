@@ -338,6 +338,10 @@ void build_transpose(PairList& out, const PartCost* parts_cost) {
   build_gather_parts(out, max_threads(), parts_cost);
 }
 
+namespace {
+void split_foreign(PairList& out, std::int64_t T);
+}  // namespace
+
 void build_gather_parts(PairList& out, int parts, const PartCost* cost) {
   const std::int64_t n = out.n_particles, npairs = out.size();
   const std::int64_t T =
@@ -397,7 +401,49 @@ void build_gather_parts(PairList& out, int parts, const PartCost* cost) {
       const std::int64_t u = part_of[out.pair_j[p]];
       if (u != t) out.foreign[fill[slot(p, u)]++] = static_cast<std::int32_t>(p);
     }
+  split_foreign(out, T);
 }
+
+namespace {
+// The slices of each part's later foreign pairs (PairList::foreign_cut, foreign_split).
+void split_foreign(PairList& out, std::int64_t T) {
+  const std::int64_t W = T + 1;
+  out.foreign_cut.assign(static_cast<std::size_t>(T * W), 0);
+  out.foreign_split.assign(static_cast<std::size_t>(T * W), 0);
+  std::vector<std::int64_t> count, chunk;
+  std::vector<std::int32_t> sorted;
+  for (std::int64_t t = 0; t < T; ++t) {
+    const std::int64_t b0 = out.part_start[t], b1 = out.part_start[t + 1];
+    const std::int64_t k0 = out.foreign_start[2 * t + 1], k1 = out.foreign_start[2 * t + 2];
+    std::int64_t* cut = out.foreign_cut.data() + t * W;
+    std::int64_t* split = out.foreign_split.data() + t * W;
+    // Slice boundaries where the count of foreign pairs of the particles before passes u / T.
+    count.assign(static_cast<std::size_t>(b1 - b0), 0);
+    for (std::int64_t k = k0; k < k1; ++k) ++count[out.pair_j[out.foreign[k]] - b0];
+    split[0] = b0;
+    std::int64_t c = 0, u = 1;
+    for (std::int64_t a = b0; a < b1 && u < T; ++a) {
+      while (u < T && c * T >= u * (k1 - k0)) split[u++] = a;
+      c += count[a - b0];
+    }
+    while (u <= T) split[u++] = b1;
+    // Stable counting sort of the part's foreign pairs by slice.
+    chunk.assign(static_cast<std::size_t>(T + 1), 0);
+    auto slice_of = [&](std::int32_t j) {
+      return static_cast<std::int64_t>(std::upper_bound(split + 1, split + T, j) - (split + 1));
+    };
+    for (std::int64_t k = k0; k < k1; ++k) ++chunk[slice_of(out.pair_j[out.foreign[k]]) + 1];
+    for (std::int64_t v = 0; v < T; ++v) chunk[v + 1] += chunk[v];
+    for (std::int64_t v = 0; v <= T; ++v) cut[v] = k0 + chunk[v];
+    sorted.resize(static_cast<std::size_t>(k1 - k0));
+    for (std::int64_t k = k0; k < k1; ++k) {
+      const std::int32_t p = out.foreign[k];
+      sorted[chunk[slice_of(out.pair_j[p])]++] = p;
+    }
+    std::copy(sorted.begin(), sorted.end(), out.foreign.begin() + k0);
+  }
+}
+}  // namespace
 
 void filter_pair_list(const PairList& in, const double* x, const double* y, const double* z,
                       const double* r, const Domain& dom, double skin, PairList& out,

@@ -50,6 +50,15 @@ struct PairList {
   std::vector<std::int64_t> part_start;      // parts + 1
   std::vector<std::int64_t> foreign_start;   // 2 parts + 1
   std::vector<std::int32_t> foreign;
+  // Each part's later foreign pairs are in T = parts slices by second member (stably, so each
+  // particle's are still in pair order): slice u of part t holds the pairs whose second
+  // member is in [foreign_split[t (T + 1) + u], foreign_split[t (T + 1) + u + 1]), at
+  // [foreign_cut[t (T + 1) + u], foreign_cut[t (T + 1) + u + 1]) of `foreign`, the slices of
+  // a part of about equal counts. After the fused region's barrier thread u adds slice u of
+  // every part: the foreign sums are shared instead of left to the lower parts (with two
+  // parts, all to part 0 while part 1 waited).
+  std::vector<std::int64_t> foreign_cut;     // parts (parts + 1)
+  std::vector<std::int64_t> foreign_split;   // parts (parts + 1)
   // Every pair's second member has a lower index than its row (set by build_gather_parts):
   // the host gather then needs one pass, and no part has foreign pairs before its rows.
   bool backward = false;

@@ -529,6 +529,58 @@ TEST(GatherParts, WeightedBoundariesSplitTheCost) {
   EXPECT_EQ(l.part_start, even);
 }
 
+// Each part's later foreign pairs are split into one slice per part by second member: the
+// slices tile the part's particles, hold every foreign pair once, each particle's in pair
+// order (the order of its sums), and split the count evenly up to one particle's pairs.
+TEST(GatherParts, ForeignSlicesTileThePartInPairOrder) {
+  Scene s = random_mixture(true, 7, ContactModel::MindlinNoSlip);
+  s.rebuild();
+  PairList& l = s.list;
+  for (int T : {1, 2, 3, 5, 16}) {
+    build_gather_parts(l, T);
+    const std::int64_t W = T + 1;
+    ASSERT_EQ(l.foreign_cut.size(), static_cast<std::size_t>(T * W)) << T;
+    ASSERT_EQ(l.foreign_split.size(), static_cast<std::size_t>(T * W)) << T;
+    std::int64_t split_parts = 0;
+    for (std::int64_t t = 0; t < T; ++t) {
+      const std::int64_t* cut = l.foreign_cut.data() + t * W;
+      const std::int64_t* split = l.foreign_split.data() + t * W;
+      const std::int64_t k0 = l.foreign_start[2 * t + 1], k1 = l.foreign_start[2 * t + 2];
+      EXPECT_EQ(split[0], l.part_start[t]);
+      EXPECT_EQ(split[T], l.part_start[t + 1]);
+      EXPECT_EQ(cut[0], k0);
+      EXPECT_EQ(cut[T], k1);
+      // The part's foreign pairs, from the pairs themselves: rows in later parts, second
+      // member in this part.
+      std::vector<std::int32_t> want;
+      for (std::int64_t a = l.part_start[t + 1]; a < l.n_particles; ++a)
+        for (std::int64_t p = l.row_start[a]; p < l.row_start[a + 1]; ++p)
+          if (l.pair_j[p] >= l.part_start[t] && l.pair_j[p] < l.part_start[t + 1])
+            want.push_back(static_cast<std::int32_t>(p));
+      std::vector<std::int32_t> got(l.foreign.begin() + k0, l.foreign.begin() + k1);
+      std::int64_t largest = 0;  // one particle's foreign pairs, at most
+      std::vector<std::int64_t> per(static_cast<std::size_t>(l.n_particles), 0);
+      for (std::int32_t p : want) largest = std::max(largest, ++per[l.pair_j[p]]);
+      for (std::int64_t u = 0; u < T; ++u) {
+        EXPECT_LE(split[u], split[u + 1]);
+        EXPECT_LE(cut[u], cut[u + 1]);
+        for (std::int64_t k = cut[u]; k < cut[u + 1]; ++k) {
+          const std::int32_t j = l.pair_j[l.foreign[k]];
+          EXPECT_TRUE(j >= split[u] && j < split[u + 1]) << T << " " << t << " " << u;
+          if (k > cut[u]) EXPECT_LT(l.foreign[k - 1], l.foreign[k]);  // pair order
+        }
+        const double even = static_cast<double>(k1 - k0) / T;
+        EXPECT_LE(std::fabs(static_cast<double>(cut[u + 1] - cut[u]) - even),
+                  static_cast<double>(largest) + 1.0) << T << " " << t << " " << u;
+      }
+      if (k1 - k0 > 0 && split[1] < split[T]) ++split_parts;
+      std::sort(got.begin(), got.end());
+      EXPECT_EQ(got, want) << T << " " << t;
+    }
+    if (T > 1) EXPECT_GT(split_parts, 0) << T;  // some part's pairs are really shared
+  }
+}
+
 // PartBalance moves the boundaries only when the same part was the slowest, by over the
 // tolerance, in two windows in a row, and then towards equal cost at the measured rates; a
 // new list keeps the measured rates, a reset forgets them.
