@@ -104,6 +104,24 @@ inline void affine_map(double* p, std::int64_t n, double lo, double f) {
 
 namespace tamp {
 
+// max_squared_displacement over particles [i0, i1) on the calling thread (host): the same
+// terms, and a max is exact in any order, so the same bits as a part of the full pass.
+inline double max_squared_displacement_range(const ParticleStore& ps, const double* x0,
+                                             const double* y0, const double* z0,
+                                             std::int64_t i0, std::int64_t i1) {
+  const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
+  double m = 0.0;
+#if defined(_OPENMP)
+#pragma omp simd reduction(max : m)
+#endif
+  for (std::int64_t i = i0; i < i1; ++i) {
+    const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
+    const double d2 = dx * dx + dy * dy + dz * dz;
+    m = d2 > m ? d2 : m;
+  }
+  return m;
+}
+
 // Largest squared displacement since the reference positions (pair-list skin check). A max is
 // exact in any order, so the reduction is deterministic.
 inline double max_squared_displacement(const ParticleStore& ps, const double* x0,

@@ -88,6 +88,15 @@ void parallel_for(std::int64_t n, const F& f) {
   for (std::int64_t i = 0; i < n; ++i) g(i);
 }
 
+// The calling thread's number in its team (0 outside a parallel region or without OpenMP).
+inline int thread_num() {
+#if defined(_OPENMP)
+  return omp_get_thread_num();
+#else
+  return 0;
+#endif
+}
+
 namespace detail {
 struct NoRanges {  // two_loops' default third stage: none
   void operator()(std::int64_t, std::int64_t) const {}

@@ -142,6 +142,7 @@ std::array<double, 3> Scene::box_lengths() const {
 }
 
 void Scene::deform_cell(const std::array<double, 3>& factor) {
+  forget_motion();
   double* pos[3] = {ps.x.data(), ps.y.data(), ps.z.data()};
   for (int a = 0; a < 3; ++a) {
     if (!domain.periodic[a] || factor[a] == 1.0) continue;
@@ -270,6 +271,7 @@ void Scene::refresh_near() {
 }
 
 void Scene::set_near_reference() {
+  forget_motion();
   xn_ = ps.x, yn_ = ps.y, zn_ = ps.z;
   lengthn_ = domain.length;
   last_near_step_ = step_count;
@@ -483,6 +485,7 @@ void Scene::io(StateIO& a) {
   a("y0", y0_);
   a("z0", z0_);
   if (!a.saving()) near_shift_ = -1.0;  // unknown until the next refresh: the exact test
+  if (!a.saving()) forget_motion();
   a("walls0.position", walls0_.position);
   a("walls0.velocity", walls0_.velocity);
   a("built", built_);
@@ -508,7 +511,8 @@ void integrate_part(Scene& s, std::int64_t b0, std::int64_t b1) {
 // particles) and, with `integrate`, advanced the particles once every force was final (no
 // other parallel region a step).
 template <class M>
-bool pair_forces_for(Scene& s, bool viscous, PairState& st, bool integrate) {
+bool pair_forces_for(Scene& s, bool viscous, PairState& st, bool integrate,
+                     const double* const* ref, double* d2_slots) {
   if (viscous) {
     pair_forces<M, true>(s.list, s.ps, s.domain, s.material, s.dt, st);
   } else {
@@ -520,7 +524,15 @@ bool pair_forces_for(Scene& s, bool viscous, PairState& st, bool integrate) {
           wall_forces_range<false>(sp->wall_cand, sp->wall_mask, sp->walls, sp->material,
                                    sp->ps, sp->wall_fn.data(), sp->wall_gap.data(), b0, b1);
       };
-      const auto advance = [sp](std::int64_t i0, std::int64_t i1) { integrate_part(*sp, i0, i1); };
+      const double *rx = ref ? ref[0] : nullptr, *ry = ref ? ref[1] : nullptr,
+                   *rz = ref ? ref[2] : nullptr;
+      const auto advance = [sp, rx, ry, rz, d2_slots](std::int64_t i0, std::int64_t i1) {
+        integrate_part(*sp, i0, i1);
+        // Measured while the share's new positions are in this core's cache.
+        if (d2_slots)
+          d2_slots[kPartSecondsStride * thread_num()] =
+              max_squared_displacement_range(sp->ps, rx, ry, rz, i0, i1);
+      };
       double* const seconds = s.balance.seconds(s.list);
       if (integrate ? pair_forces_gathered<M>(s.list, s.ps, s.domain, s.material, s.dt, st,
                                               s.simd_isa.c_str(), walls, seconds, advance)
@@ -539,18 +551,19 @@ bool pair_forces_for(Scene& s, bool viscous, PairState& st, bool integrate) {
 
 void Scene::compute_forces() { forces(false); }
 
-bool Scene::forces(bool integrate) {
+bool Scene::forces(bool integrate, const double* const* motion_ref) {
   const bool visc = material.normal_damping > 0.0 || material.tangential_damping > 0.0;
+  double* const slots = integrate && motion_ref ? step_d2_slots_.data() : nullptr;
   bool fused = false;
   switch (model) {
     case ContactModel::Frictionless:
-      fused = pair_forces_for<Frictionless>(*this, visc, state, integrate);
+      fused = pair_forces_for<Frictionless>(*this, visc, state, integrate, motion_ref, slots);
       break;
     case ContactModel::MindlinSliding:
-      fused = pair_forces_for<MindlinSliding>(*this, visc, state, integrate);
+      fused = pair_forces_for<MindlinSliding>(*this, visc, state, integrate, motion_ref, slots);
       break;
     case ContactModel::MindlinNoSlip:
-      fused = pair_forces_for<MindlinNoSlip>(*this, visc, state, integrate);
+      fused = pair_forces_for<MindlinNoSlip>(*this, visc, state, integrate, motion_ref, slots);
       break;
   }
   if (has_walls && !wall_cand.empty() && !fused) {
@@ -564,14 +577,29 @@ bool Scene::forces(bool integrate) {
 }
 
 void Scene::step() {
-  if (const int due = lists_due()) {
+  const double d2 = step_d2_;
+  step_d2_ = -1.0;
+  if (const int due = lists_due(d2)) {
     const bool was_attached = attached_;
     device_detach();
     if (due == 2) rebuild();
     else refresh_near();
     if (was_attached) device_attach();
   }
-  if (!forces(/*integrate=*/true)) {
+  // The integration measures the displacement the next step's list test needs, where that
+  // test reads it (a near list, a fixed cell) and nothing moves the particles after it.
+  const bool measure = near_on_ && xn_.size() == ps.x.size() &&
+                       domain.rate == std::array<double, 3>{} && !attached_;
+  const double* const ref[3] = {xn_.data(), yn_.data(), zn_.data()};
+  const std::int64_t T = max_threads();
+  if (measure) step_d2_slots_.assign(static_cast<std::size_t>(T * kPartSecondsStride), 0.0);
+  if (forces(/*integrate=*/true, measure ? ref : nullptr)) {
+    if (measure) {
+      double m = 0.0;
+      for (std::int64_t t = 0; t < T; ++t) m = std::max(m, step_d2_slots_[t * kPartSecondsStride]);
+      step_d2_ = m;
+    }
+  } else {
     if (rotation) integrate<true>(ps, dt, local_damping);
     else integrate<false>(ps, dt, local_damping);
   }

@@ -119,6 +119,8 @@ struct Scene {
     return !has_walls && domain.periodic[0] && domain.periodic[1] && domain.periodic[2];
   }
   void zero_velocities();
+  // The particles were moved by hand: the next step() measures their displacement itself.
+  void forget_motion() { step_d2_ = -1.0; }
 
  private:
   AlignedVector<double> x0_, y0_, z0_;
@@ -128,6 +130,12 @@ struct Scene {
   // max |xn - x0|, m (-1: unknown): |x - x0| <= |x - xn| + this, so while that bound stays
   // under skin / 2 the rebuild test need not read x0 (lists_due).
   double near_shift_ = -1.0;
+  // max |x - xn|^2 at the end of the last step(), measured by its integration as it moved the
+  // particles (-1: unknown); the next step()'s list test reads it instead of a pass of its
+  // own. Whatever else moves the particles through Scene forgets it (set_near_reference,
+  // deform_cell, io); code that writes ps.x, y, z between steps must call forget_motion().
+  double step_d2_ = -1.0;
+  AlignedVector<double> step_d2_slots_;  // kPartSecondsStride per thread
   std::int64_t last_near_step_ = 0;
   bool near_on_ = false;              // list is a near list of outer_
   void refresh_near();
@@ -150,8 +158,10 @@ struct Scene {
   bool state_tangential_ = false;
   bool attached_ = false;
   // compute_forces(); with `integrate`, also the step's integration where the fused pair
-  // region could do it (returns whether it did).
-  bool forces(bool integrate);
+  // region could do it (returns whether it did), each thread then writing the largest
+  // squared displacement of its particles from `motion_ref` (if not null: x, y, z) to its
+  // slot of step_d2_slots_.
+  bool forces(bool integrate, const double* const* motion_ref = nullptr);
   template <class F>
   void for_each_device_array(F&& f);
 };

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <vector>
 
@@ -80,6 +81,55 @@ TEST(NearList, MeasuredDisplacementHintDecidesAsTheOwnPass) {
   const std::int64_t before = a.list_generation();
   a.update_lists(1e6 * a.near_skin * a.near_skin);
   EXPECT_GT(a.list_generation(), before);
+}
+
+// Scene::step's integration measures the displacement its next list test needs: the same list
+// decisions and the same bits as a scene that measures it by its own pass every step (walls
+// and a fixed periodic cell, with and without springs). The measurement is what the test
+// reads: particles moved by hand without forget_motion() go unseen for a step.
+TEST(NearList, StepMeasuresItsDisplacementAsTheOwnPass) {
+  for (bool periodic : {false, true})
+    for (ContactModel m : {ContactModel::Frictionless, ContactModel::MindlinNoSlip}) {
+      Scene a = moving_mixture(periodic, m);
+      a.domain.rate = {};
+      a.near_skin = 0.25 * a.skin;
+      a.rebuild();
+      Scene b = a;
+      int changes = 0;
+      for (int k = 0; k < 400; ++k) {
+        const std::int64_t before = a.list_generation();
+        b.forget_motion();
+        a.step();
+        b.step();
+        ASSERT_EQ(a.list_generation(), b.list_generation()) << periodic << " step " << k;
+        changes += a.list_generation() != before;
+      }
+      EXPECT_GT(changes, 2) << periodic;
+      EXPECT_EQ(0, std::memcmp(a.ps.x.data(), b.ps.x.data(), a.ps.n * sizeof(double)));
+      EXPECT_EQ(0, std::memcmp(a.ps.vz.data(), b.ps.vz.data(), a.ps.n * sizeof(double)));
+      // A move by hand of a whole near skin before a step that changes no list: unseen with
+      // the step's measurement, seen after forget_motion().
+      bool tried = false;
+      for (int k = 0; k < 100 && !tried; ++k) {
+        const std::int64_t g = a.list_generation();
+        Scene c = a;
+        c.step();
+        if (c.list_generation() != g) {
+          a.step();
+          continue;
+        }
+        Scene moved = a, told = a;
+        for (Scene* s : {&moved, &told})
+          for (std::int64_t i = 0; i < s->ps.n; ++i) s->ps.x[i] += s->near_skin;
+        told.forget_motion();
+        moved.step();
+        told.step();
+        EXPECT_EQ(moved.list_generation(), g) << periodic;
+        EXPECT_GT(told.list_generation(), g) << periodic;
+        tried = true;
+      }
+      EXPECT_TRUE(tried) << periodic;
+    }
 }
 
 TEST(NearList, FilterKeepsExactlyThePairsWithinTheNearSkin) {
