@@ -589,7 +589,7 @@ void Scene::step() {
   // The integration measures the displacement the next step's list test needs, where that
   // test reads it (a near list, a fixed cell) and nothing moves the particles after it.
   const bool measure = near_on_ && xn_.size() == ps.x.size() &&
-                       domain.rate == std::array<double, 3>{} && !attached_;
+                       domain.rate == std::array<double, 3>{};
   const double* const ref[3] = {xn_.data(), yn_.data(), zn_.data()};
   const std::int64_t T = max_threads();
   if (measure) step_d2_slots_.assign(static_cast<std::size_t>(T * kPartSecondsStride), 0.0);
