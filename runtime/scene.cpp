@@ -577,8 +577,9 @@ bool Scene::forces(bool integrate, const double* const* motion_ref) {
 }
 
 void Scene::step() {
-  const double d2 = step_d2_;
-  step_d2_ = -1.0;
+  const bool known = step_d2_step_ == step_count && step_d2_gen_ == list_generation();
+  const double d2 = known ? step_d2_ : -1.0;
+  forget_motion();
   if (const int due = lists_due(d2)) {
     const bool was_attached = attached_;
     device_detach();
@@ -598,6 +599,8 @@ void Scene::step() {
       double m = 0.0;
       for (std::int64_t t = 0; t < T; ++t) m = std::max(m, step_d2_slots_[t * kPartSecondsStride]);
       step_d2_ = m;
+      step_d2_step_ = step_count + 1;  // the count this step ends with
+      step_d2_gen_ = list_generation();
     }
   } else {
     if (rotation) integrate<true>(ps, dt, local_damping);

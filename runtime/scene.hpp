@@ -120,7 +120,7 @@ struct Scene {
   }
   void zero_velocities();
   // The particles were moved by hand: the next step() measures their displacement itself.
-  void forget_motion() { step_d2_ = -1.0; }
+  void forget_motion() { step_d2_ = -1.0, step_d2_step_ = -1; }
 
  private:
   AlignedVector<double> x0_, y0_, z0_;
@@ -132,9 +132,12 @@ struct Scene {
   double near_shift_ = -1.0;
   // max |x - xn|^2 at the end of the last step(), measured by its integration as it moved the
   // particles (-1: unknown); the next step()'s list test reads it instead of a pass of its
-  // own. Whatever else moves the particles through Scene forgets it (set_near_reference,
-  // deform_cell, io); code that writes ps.x, y, z between steps must call forget_motion().
+  // own, if no other time loop stepped in between (step_count and list_generation() as they
+  // were; FireStage keys its own measurement the same way). Whatever else moves the particles
+  // through Scene forgets it (set_near_reference, deform_cell, io); code that writes ps.x, y, z
+  // between steps must call forget_motion().
   double step_d2_ = -1.0;
+  std::int64_t step_d2_step_ = -1, step_d2_gen_ = -1;
   AlignedVector<double> step_d2_slots_;  // kPartSecondsStride per thread
   std::int64_t last_near_step_ = 0;
   bool near_on_ = false;              // list is a near list of outer_

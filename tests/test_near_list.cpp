@@ -86,7 +86,8 @@ TEST(NearList, MeasuredDisplacementHintDecidesAsTheOwnPass) {
 // Scene::step's integration measures the displacement its next list test needs: the same list
 // decisions and the same bits as a scene that measures it by its own pass every step (walls
 // and a fixed periodic cell, with and without springs). The measurement is what the test
-// reads: particles moved by hand without forget_motion() go unseen for a step.
+// reads: particles moved by hand without forget_motion() go unseen for a step, and are seen
+// when another time loop's step came between.
 TEST(NearList, StepMeasuresItsDisplacementAsTheOwnPass) {
   for (bool periodic : {false, true})
     for (ContactModel m : {ContactModel::Frictionless, ContactModel::MindlinNoSlip}) {
@@ -118,14 +119,15 @@ TEST(NearList, StepMeasuresItsDisplacementAsTheOwnPass) {
           a.step();
           continue;
         }
-        Scene moved = a, told = a;
-        for (Scene* s : {&moved, &told})
+        Scene moved = a, told = a, looped = a;
+        for (Scene* s : {&moved, &told, &looped})
           for (std::int64_t i = 0; i < s->ps.n; ++i) s->ps.x[i] += s->near_skin;
         told.forget_motion();
-        moved.step();
-        told.step();
+        ++looped.step_count;  // another time loop's step (FireStage counts its steps too)
+        for (Scene* s : {&moved, &told, &looped}) s->step();
         EXPECT_EQ(moved.list_generation(), g) << periodic;
         EXPECT_GT(told.list_generation(), g) << periodic;
+        EXPECT_GT(looped.list_generation(), g) << periodic;
         tried = true;
       }
       EXPECT_TRUE(tried) << periodic;
