@@ -104,6 +104,14 @@ inline void affine_map(double* p, std::int64_t n, double lo, double f) {
 
 namespace tamp {
 
+// |x_i - x0_i|^2: the term of every displacement test, so that all of them give the same bits.
+inline double squared_displacement(const double* x, const double* y, const double* z,
+                                   const double* x0, const double* y0, const double* z0,
+                                   std::int64_t i) {
+  const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
+  return dx * dx + dy * dy + dz * dz;
+}
+
 // max_squared_displacement over particles [i0, i1) on the calling thread (host): the same
 // terms, and a max is exact in any order, so the same bits as a part of the full pass.
 inline double max_squared_displacement_range(const ParticleStore& ps, const double* x0,
@@ -115,8 +123,7 @@ inline double max_squared_displacement_range(const ParticleStore& ps, const doub
 #pragma omp simd reduction(max : m)
 #endif
   for (std::int64_t i = i0; i < i1; ++i) {
-    const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
-    const double d2 = dx * dx + dy * dy + dz * dz;
+    const double d2 = squared_displacement(x, y, z, x0, y0, z0, i);
     m = d2 > m ? d2 : m;
   }
   return m;
@@ -131,8 +138,7 @@ inline double max_squared_displacement(const ParticleStore& ps, const double* x0
   double m = 0.0;
   TAMP_TARGET_FOR_MAX(m, map(to : x[0:n], y[0:n], z[0:n], x0[0:n], y0[0:n], z0[0:n]))
   for (std::int64_t i = 0; i < n; ++i) {
-    const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
-    const double d2 = dx * dx + dy * dy + dz * dz;
+    const double d2 = squared_displacement(x, y, z, x0, y0, z0, i);
     m = d2 > m ? d2 : m;
   }
   return m;
@@ -157,9 +163,8 @@ inline void max_squared_displacements(const ParticleStore& ps, const double* x0,
   TAMP_PRAGMA(omp parallel for simd reduction(max : a, b))
 #endif
   for (std::int64_t i = 0; i < n; ++i) {
-    const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
-    const double ex = x[i] - x1[i], ey = y[i] - y1[i], ez = z[i] - z1[i];
-    const double d2 = dx * dx + dy * dy + dz * dz, e2 = ex * ex + ey * ey + ez * ez;
+    const double d2 = squared_displacement(x, y, z, x0, y0, z0, i);
+    const double e2 = squared_displacement(x, y, z, x1, y1, z1, i);
     a = d2 > a ? d2 : a;
     b = e2 > b ? e2 : b;
   }
