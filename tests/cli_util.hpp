@@ -10,6 +10,8 @@
 #include <sstream>
 #include <string>
 
+#include "scratch_dir.hpp"
+
 namespace tamp::test {
 
 struct CliResult {
@@ -19,11 +21,7 @@ struct CliResult {
 
 // One directory per test process (ctest runs each test in its own process).
 inline std::filesystem::path scratch() {
-  static const std::filesystem::path d = [] {
-    auto p = std::filesystem::temp_directory_path() / ("tamp_test_" + std::to_string(::getpid()));
-    std::filesystem::create_directories(p);
-    return p;
-  }();
+  static const std::filesystem::path d = unique_temp_dir("tamp_test");
   return d;
 }
 

@@ -20,6 +20,7 @@
 #include <thread>
 #include <vector>
 
+#include "scratch_dir.hpp"
 #include "runtime/checkpoint.hpp"
 #include "runtime/config.hpp"
 #include "runtime/result_io.hpp"
@@ -31,12 +32,7 @@ using tamp::ResultData;
 namespace {
 
 fs::path scratch() {
-  static const fs::path d = [] {
-    fs::path p = fs::temp_directory_path() / ("tamp_ckpt_" + std::to_string(::getpid()));
-    fs::remove_all(p);
-    fs::create_directories(p);
-    return p;
-  }();
+  static const fs::path d = tamp::test::unique_temp_dir("tamp_ckpt");
   return d;
 }
 

@@ -1,3 +1,4 @@
+#include "scratch_dir.hpp"
 #include "runtime/config.hpp"
 
 #include <gtest/gtest.h>
@@ -47,11 +48,7 @@ void write_file(const fs::path& path, const std::string& text) {
 class ConfigFiles : public ::testing::Test {
  protected:
   void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir = fs::temp_directory_path() /
-          ("tamp_test_config_" + std::to_string(getpid()) + "_" + info->name());
-    fs::remove_all(dir);
-    fs::create_directories(dir);
+    dir = tamp::test::unique_temp_dir("tamp_test_config");
   }
   void TearDown() override { fs::remove_all(dir); }
   fs::path dir;

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "scratch_dir.hpp"
 #include "runtime/fit.hpp"
 #include "runtime/fit_report.hpp"
 #include "runtime/result_io.hpp"
@@ -26,11 +27,7 @@ using nlohmann::json;
 namespace {
 
 fs::path scratch() {
-  static fs::path d = [] {
-    fs::path p = fs::temp_directory_path() / ("tamp_fit_" + std::to_string(::getpid()));
-    fs::create_directories(p);
-    return p;
-  }();
+  static const fs::path d = tamp::test::unique_temp_dir("tamp_fit");
   return d;
 }
 

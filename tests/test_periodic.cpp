@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "scratch_dir.hpp"
 #include "runtime/linear_probe.hpp"
 #include "runtime/measure.hpp"
 #include "runtime/protocol.hpp"
@@ -255,9 +256,7 @@ TEST(PeriodicCell, LoadNetworkKeepsWhatWrapsAroundTheCell) {
 // `tamp run` with sample.boundary = "periodic": the prepared cell's stress is the target, the
 // summary and the result file record the cell, and the probe is quasi-static.
 TEST(PeriodicCell, RunProtocolRecordsTheCell) {
-  const std::string out = (std::filesystem::temp_directory_path() /
-                           ("tamp_periodic_" + std::to_string(::getpid()) + ".h5"))
-                              .string();
+  const std::string out = (tamp::test::unique_temp_dir("tamp_periodic") / "run.h5").string();
   const Config cfg = load_config(std::string(TAMP_SOURCE_DIR) + "/configs/ci/tiny.toml",
                                  {"sample.boundary=\"periodic\"", "output.history_interval=50"});
   const nlohmann::json j = run_protocol(cfg, out, 1);
