@@ -24,6 +24,10 @@ struct IntegrateArrays {
   const double *fx, *fy, *fz, *tx, *ty, *tz, *im, *ii;
   double dt, alpha;
   void operator()(std::int64_t i) const {
+    translate(i);
+    if constexpr (Rotation) rotate(i);
+  }
+  void translate(std::int64_t i) const {
     const double a = im[i] * dt;
     if constexpr (Damped) {
       vx[i] += damped(fx[i], vx[i], alpha) * a;
@@ -37,17 +41,17 @@ struct IntegrateArrays {
     x[i] += vx[i] * dt;
     y[i] += vy[i] * dt;
     z[i] += vz[i] * dt;
-    if constexpr (Rotation) {
-      const double b = ii[i] * dt;
-      if constexpr (Damped) {
-        wx[i] += damped(tx[i], wx[i], alpha) * b;
-        wy[i] += damped(ty[i], wy[i], alpha) * b;
-        wz[i] += damped(tz[i], wz[i], alpha) * b;
-      } else {
-        wx[i] += tx[i] * b;
-        wy[i] += ty[i] * b;
-        wz[i] += tz[i] * b;
-      }
+  }
+  void rotate(std::int64_t i) const {
+    const double b = ii[i] * dt;
+    if constexpr (Damped) {
+      wx[i] += damped(tx[i], wx[i], alpha) * b;
+      wy[i] += damped(ty[i], wy[i], alpha) * b;
+      wz[i] += damped(tz[i], wz[i], alpha) * b;
+    } else {
+      wx[i] += tx[i] * b;
+      wy[i] += ty[i] * b;
+      wz[i] += tz[i] * b;
     }
   }
 };
@@ -125,6 +129,38 @@ inline double max_squared_displacement_range(const ParticleStore& ps, const doub
   for (std::int64_t i = i0; i < i1; ++i) {
     const double d2 = squared_displacement(x, y, z, x0, y0, z0, i);
     m = d2 > m ? d2 : m;
+  }
+  return m;
+}
+
+// integrate_range that also returns max |x - x0|^2 over [i0, i1) at the new positions (the
+// next list test's, Scene::step): the translation and the measurement in one pass (10 arrays
+// streamed instead of 16 and then 6), the rotation in a second (7). Each particle gets the
+// same operations as in integrate_range, and a max is exact in any order: the same bits.
+template <bool Rotation, bool Damped>
+double integrate_range_measured(ParticleStore& ps, double dt, double alpha, const double* x0,
+                                const double* y0, const double* z0, std::int64_t i0,
+                                std::int64_t i1) {
+  const IntegrateArrays<Rotation, Damped> f{
+      ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(), ps.vz.data(),
+      ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.fx.data(), ps.fy.data(), ps.fz.data(),
+      ps.tx.data(), ps.ty.data(), ps.tz.data(), ps.inv_mass.data(), ps.inv_inertia.data(),
+      dt,           alpha};
+  const double *x = f.x, *y = f.y, *z = f.z;
+  double m = 0.0;
+#if defined(_OPENMP)
+#pragma omp simd reduction(max : m)
+#endif
+  for (std::int64_t i = i0; i < i1; ++i) {
+    f.translate(i);
+    const double d2 = squared_displacement(x, y, z, x0, y0, z0, i);
+    m = d2 > m ? d2 : m;
+  }
+  if constexpr (Rotation) {
+#if defined(_OPENMP)
+#pragma omp simd
+#endif
+    for (std::int64_t i = i0; i < i1; ++i) f.rotate(i);
   }
   return m;
 }

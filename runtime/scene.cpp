@@ -506,6 +506,18 @@ void integrate_part(Scene& s, std::int64_t b0, std::int64_t b1) {
   }
 }
 
+// integrate_part and the largest squared displacement from (rx, ry, rz) at the new positions.
+double integrate_part_measured(Scene& s, const double* rx, const double* ry, const double* rz,
+                               std::int64_t b0, std::int64_t b1) {
+  const double dt = s.dt, a = s.local_damping;
+  ParticleStore& p = s.ps;
+  if (s.rotation)
+    return a > 0.0 ? integrate_range_measured<true, true>(p, dt, a, rx, ry, rz, b0, b1)
+                   : integrate_range_measured<true, false>(p, dt, a, rx, ry, rz, b0, b1);
+  return a > 0.0 ? integrate_range_measured<false, true>(p, dt, a, rx, ry, rz, b0, b1)
+                 : integrate_range_measured<false, false>(p, dt, a, rx, ry, rz, b0, b1);
+}
+
 // Pair forces of model M and their sums into the particles' forces (and torques); returns
 // whether the fused region ran, which added the wall forces too (each part for its
 // particles) and, with `integrate`, advanced the particles once every force was final (no
@@ -527,11 +539,12 @@ bool pair_forces_for(Scene& s, bool viscous, PairState& st, bool integrate,
       const double *rx = ref ? ref[0] : nullptr, *ry = ref ? ref[1] : nullptr,
                    *rz = ref ? ref[2] : nullptr;
       const auto advance = [sp, rx, ry, rz, d2_slots](std::int64_t i0, std::int64_t i1) {
-        integrate_part(*sp, i0, i1);
-        // Measured while the share's new positions are in this core's cache.
+        // Measured in the same pass as the translation.
         if (d2_slots)
           d2_slots[kPartSecondsStride * thread_num()] =
-              max_squared_displacement_range(sp->ps, rx, ry, rz, i0, i1);
+              integrate_part_measured(*sp, rx, ry, rz, i0, i1);
+        else
+          integrate_part(*sp, i0, i1);
       };
       double* const seconds = s.balance.seconds(s.list);
       if (integrate ? pair_forces_gathered<M>(s.list, s.ps, s.domain, s.material, s.dt, st,

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <map>
 
+#include "kernels/integrate.hpp"
 #include "kernels/pair_forces_simd.hpp"
 #include "test_util.hpp"
 
@@ -76,6 +77,50 @@ double max_energy_error(double dt_factor, double t_end) {
 }
 
 }  // namespace
+
+// Scene::step's one-pass integration and measurement (integrate_range_measured) moves every
+// particle to the bit as integrate_range does, and returns what max_squared_displacement_range
+// finds afterwards, with and without rotation and damping, on any sub-range.
+TEST(Dynamics, MeasuredIntegrationEqualsIntegrationThenMeasurement) {
+  const Scene base = cluster(ContactModel::MindlinNoSlip);
+  std::mt19937_64 g(11);
+  std::vector<double> x0(base.ps.x.begin(), base.ps.x.end()), y0 = x0, z0 = x0;
+  for (std::int64_t i = 0; i < base.ps.n; ++i) {
+    x0[i] = base.ps.x[i] + 1e-6 * static_cast<double>(g() % 1000);
+    y0[i] = base.ps.y[i] - 1e-6 * static_cast<double>(g() % 1000);
+    z0[i] = base.ps.z[i];
+  }
+  const auto same = [](const AlignedVector<double>& a, const AlignedVector<double>& b) {
+    return a.size() == b.size() &&
+           std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0;
+  };
+  const std::int64_t n = base.ps.n;
+  using Range = std::pair<std::int64_t, std::int64_t>;
+  for (const auto& [i0, i1] : {Range{0, n}, Range{3, n - 5}, Range{7, 8}, Range{9, 9}}) {
+    const auto check = [&](auto rotation, auto damped) {
+      constexpr bool R = decltype(rotation)::value, D = decltype(damped)::value;
+      ParticleStore a = base.ps, b = base.ps;
+      integrate_range<R, D>(a, 3e-7, 0.7, i0, i1);
+      const double want =
+          max_squared_displacement_range(a, x0.data(), y0.data(), z0.data(), i0, i1);
+      const double got =
+          integrate_range_measured<R, D>(b, 3e-7, 0.7, x0.data(), y0.data(), z0.data(), i0, i1);
+      EXPECT_EQ(got, want) << R << D << " " << i0 << " " << i1;
+      if (i1 > i0) {
+        EXPECT_GT(got, 0.0);
+      }
+      for (auto arr : {&ParticleStore::x, &ParticleStore::y, &ParticleStore::z,
+                       &ParticleStore::vx, &ParticleStore::vy, &ParticleStore::vz,
+                       &ParticleStore::wx, &ParticleStore::wy, &ParticleStore::wz})
+        EXPECT_TRUE(same(a.*arr, b.*arr)) << R << D << " " << i0 << " " << i1;
+      EXPECT_FALSE(same(a.x, base.ps.x) && i1 > i0);  // it moved something
+    };
+    check(std::true_type{}, std::true_type{});
+    check(std::true_type{}, std::false_type{});
+    check(std::false_type{}, std::true_type{});
+    check(std::false_type{}, std::false_type{});
+  }
+}
 
 TEST(Dynamics, UndampedEnergyConservedWithSecondOrderConvergence) {
   const double t_end = 400 * 0.2 * critical_time_step(cluster(ContactModel::Frictionless));
