@@ -27,32 +27,25 @@ struct IntegrateArrays {
     translate(i);
     if constexpr (Rotation) rotate(i);
   }
+  // v += F_d / m dt for one component (c = dt / m, or dt / I for a spin).
+  static void kick(double& v, double f, double c, double alpha) {
+    if constexpr (Damped) v += damped(f, v, alpha) * c;
+    else v += f * c;
+  }
   void translate(std::int64_t i) const {
     const double a = im[i] * dt;
-    if constexpr (Damped) {
-      vx[i] += damped(fx[i], vx[i], alpha) * a;
-      vy[i] += damped(fy[i], vy[i], alpha) * a;
-      vz[i] += damped(fz[i], vz[i], alpha) * a;
-    } else {
-      vx[i] += fx[i] * a;
-      vy[i] += fy[i] * a;
-      vz[i] += fz[i] * a;
-    }
+    kick(vx[i], fx[i], a, alpha);
+    kick(vy[i], fy[i], a, alpha);
+    kick(vz[i], fz[i], a, alpha);
     x[i] += vx[i] * dt;
     y[i] += vy[i] * dt;
     z[i] += vz[i] * dt;
   }
   void rotate(std::int64_t i) const {
     const double b = ii[i] * dt;
-    if constexpr (Damped) {
-      wx[i] += damped(tx[i], wx[i], alpha) * b;
-      wy[i] += damped(ty[i], wy[i], alpha) * b;
-      wz[i] += damped(tz[i], wz[i], alpha) * b;
-    } else {
-      wx[i] += tx[i] * b;
-      wy[i] += ty[i] * b;
-      wz[i] += tz[i] * b;
-    }
+    kick(wx[i], tx[i], b, alpha);
+    kick(wy[i], ty[i], b, alpha);
+    kick(wz[i], tz[i], b, alpha);
   }
 };
 
