@@ -142,6 +142,31 @@ void BM_Integrate(benchmark::State& st) {
   st.SetItemsProcessed(st.iterations() * s.ps.n);
 }
 BENCHMARK(BM_Integrate)->Unit(benchmark::kMicrosecond);
+// Scene::step's integration with the next list test's displacement, on the calling thread:
+// kind 0 the 17-array update and then the 6-array measurement (before session 16), kind 1
+// integrate_range_measured (translation and measurement in one pass, then the rotation).
+void BM_IntegrateMeasured(benchmark::State& st) {
+  Scene s = mixture_scene(st.range(1), 2.0);
+  const std::vector<double> x0(s.ps.x.begin(), s.ps.x.end()), y0(s.ps.y.begin(), s.ps.y.end()),
+      z0(s.ps.z.begin(), s.ps.z.end());
+  double m = 0.0;
+  for (auto _ : st) {
+    if (st.range(0) == 0) {
+      integrate_range<true, false>(s.ps, 1e-12, 0.0, 0, s.ps.n);
+      m = max_squared_displacement_range(s.ps, x0.data(), y0.data(), z0.data(), 0, s.ps.n);
+    } else {
+      m = integrate_range_measured<true, false>(s.ps, 1e-12, 0.0, x0.data(), y0.data(),
+                                                z0.data(), 0, s.ps.n);
+    }
+    benchmark::DoNotOptimize(m);
+    benchmark::ClobberMemory();
+  }
+  st.SetItemsProcessed(st.iterations() * s.ps.n);
+}
+BENCHMARK(BM_IntegrateMeasured)
+    ->ArgNames({"kind", "n"})
+    ->ArgsProduct({{0, 1}, {20000, 100000}})
+    ->Unit(benchmark::kMicrosecond);
 // SIMD pair kernels per instruction set (range 0: scalar, 1: SSE2, 2: AVX2, 3: AVX-512F); a
 // set this CPU lacks is skipped. Items are pairs in the list (contacts and skin pairs).
 template <class Model>
