@@ -68,16 +68,21 @@ void integrate_kernel(ParticleStore& ps, double dt, double alpha) {
                                       fy, fz, tx, ty, tz, im, ii, dt, alpha}(i);
 }
 
+// The store's arrays for IntegrateArrays (host loops; a device loop maps its own pointers).
+template <bool Rotation, bool Damped>
+IntegrateArrays<Rotation, Damped> integrate_arrays(ParticleStore& ps, double dt, double alpha) {
+  return {ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(), ps.vz.data(),
+          ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.fx.data(), ps.fy.data(), ps.fz.data(),
+          ps.tx.data(), ps.ty.data(), ps.tz.data(), ps.inv_mass.data(), ps.inv_inertia.data(),
+          dt,           alpha};
+}
+
 // integrate_kernel for particles [i0, i1) on the calling thread (host): the same update,
 // element by element, so the same bits in any split.
 template <bool Rotation, bool Damped>
 void integrate_range(ParticleStore& ps, double dt, double alpha, std::int64_t i0,
                      std::int64_t i1) {
-  const IntegrateArrays<Rotation, Damped> f{
-      ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(), ps.vz.data(),
-      ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.fx.data(), ps.fy.data(), ps.fz.data(),
-      ps.tx.data(), ps.ty.data(), ps.tz.data(), ps.inv_mass.data(), ps.inv_inertia.data(),
-      dt,           alpha};
+  const auto f = integrate_arrays<Rotation, Damped>(ps, dt, alpha);
 #if defined(_OPENMP)
 #pragma omp simd
 #endif
@@ -127,18 +132,14 @@ inline double max_squared_displacement_range(const ParticleStore& ps, const doub
 }
 
 // integrate_range that also returns max |x - x0|^2 over [i0, i1) at the new positions (the
-// next list test's, Scene::step): the translation and the measurement in one pass (10 arrays
-// streamed instead of 16 and then 6), the rotation in a second (7). Each particle gets the
+// next list test's, Scene::step): the translation and the measurement in one pass (13 arrays
+// streamed instead of 17 and then 6), the rotation in a second (7). Each particle gets the
 // same operations as in integrate_range, and a max is exact in any order: the same bits.
 template <bool Rotation, bool Damped>
 double integrate_range_measured(ParticleStore& ps, double dt, double alpha, const double* x0,
                                 const double* y0, const double* z0, std::int64_t i0,
                                 std::int64_t i1) {
-  const IntegrateArrays<Rotation, Damped> f{
-      ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(), ps.vy.data(), ps.vz.data(),
-      ps.wx.data(), ps.wy.data(), ps.wz.data(), ps.fx.data(), ps.fy.data(), ps.fz.data(),
-      ps.tx.data(), ps.ty.data(), ps.tz.data(), ps.inv_mass.data(), ps.inv_inertia.data(),
-      dt,           alpha};
+  const auto f = integrate_arrays<Rotation, Damped>(ps, dt, alpha);
   const double *x = f.x, *y = f.y, *z = f.z;
   double m = 0.0;
 #if defined(_OPENMP)
