@@ -17,16 +17,17 @@ struct HertzMaterial {
   double tangential_damping = 0.0;
 
   double effective_modulus() const { return shear_modulus / (1.0 - poisson_ratio); }
-  // Prefactors so the kernels do one multiply: Fn = cn sqrt(R*) d^1.5, kt = ct sqrt(R* d).
+  // Prefactors so the kernels do one multiply: Fn = cn sqrt(R* d) d, kt = ct sqrt(R* d).
   double normal_prefactor() const { return 4.0 / 3.0 * effective_modulus(); }
   double tangential_prefactor() const { return 4.0 * shear_modulus / (2.0 - poisson_ratio); }
 };
 
 inline double effective_radius(double r1, double r2) { return r1 * r2 / (r1 + r2); }
 
+// In the pair and wall kernels' rounding, (cn sqrt(R* d)) d, so that a force recomputed here
+// (energy, Hessian, measurements) equals the kernels' to the bit.
 inline double hertz_normal_force(const HertzMaterial& m, double r_eff, double overlap) {
-  return overlap > 0.0 ? m.normal_prefactor() * std::sqrt(r_eff) * overlap * std::sqrt(overlap)
-                       : 0.0;
+  return overlap > 0.0 ? m.normal_prefactor() * std::sqrt(r_eff * overlap) * overlap : 0.0;
 }
 inline double hertz_normal_stiffness(const HertzMaterial& m, double r_eff, double overlap) {
   return overlap > 0.0 ? 2.0 * m.effective_modulus() * std::sqrt(r_eff * overlap) : 0.0;

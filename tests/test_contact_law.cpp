@@ -51,6 +51,25 @@ TEST_P(HertzPair, NormalForceAndStiffnessMatchClosedForm) {
   const double fd = (hertz_normal_force(s.material, rstar, d_used + h) -
                      hertz_normal_force(s.material, rstar, d_used - h)) / (2 * h);
   EXPECT_LE(rel(fd, hertz_normal_stiffness(s.material, rstar, d_used)), 1e-7);
+  // The law function is the kernels' own rounding: energies, Hessians and measurements that
+  // recompute a force get the kernel's value to the bit (pairs, scalar and SIMD, and walls).
+  const double fn_law = hertz_normal_force(s.material, rstar, d_used);
+  EXPECT_EQ(s.state.fn[0], fn_law);
+  s.simd = false;
+  s.compute_forces();
+  EXPECT_EQ(s.state.fn[0], fn_law);
+  Scene w = test::empty_scene(1, false, 1.0);
+  w.has_walls = true;
+  w.walls.position = {0.0, 1.0, 0.0, 1.0, 0.0, 1.0};
+  w.ps.set_sphere(0, r1, w.density);
+  w.ps.x[0] = r1 - delta;  // against the x_lo wall
+  w.ps.y[0] = w.ps.z[0] = 0.5;
+  w.skin = 0.1 * r1;
+  w.set_model(ContactModel::Frictionless);
+  w.rebuild();
+  w.compute_forces();
+  const double gap = w.ps.x[0] - w.walls.position[0];
+  EXPECT_EQ(w.ps.fx[0], hertz_normal_force(w.material, r1, r1 - gap));
 }
 
 TEST_P(HertzPair, MindlinTangentialResponseMatchesClosedForm) {
