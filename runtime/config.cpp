@@ -71,6 +71,8 @@ const std::vector<Key>& schema() {
       {TAMP_KEY(prepare, relax_reset_interval), at_least(1)},
       {TAMP_KEY(prepare, time_step_safety), {0, 2, true, false}},
       {TAMP_KEY(prepare, mass_scaling), at_least(1)},
+      {TAMP_KEY(prepare, masses), {}, {"true", "stiffness"}},
+      {TAMP_KEY(prepare, stiffness_masses_below), open_interval(0, 1)},
       {TAMP_KEY(prepare, max_steps), at_least(1)},
       {TAMP_KEY(prepare, servo_gain), above(0)},
       {TAMP_KEY(prepare, max_wall_speed), at_least(0)},

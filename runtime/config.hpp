@@ -54,6 +54,12 @@ struct PrepareConfig {
   // lightest one gets that mass (moment of inertia 0.4 m r^2 with it); >= 1, 1 = off. The
   // probe and every reported quantity use the true masses (material.density).
   double mass_scaling = 1.0;
+  // "true" | "stiffness" (method "fire"): once the unbalanced ratio is below
+  // stiffness_masses_below, FIRE goes on with masses proportional to the radius, every sphere
+  // at the largest one's critical period (set_inertia); the probe and every reported quantity
+  // use the true masses. With "stiffness", mass_scaling is not used.
+  std::string masses = "true";
+  double stiffness_masses_below = 1.0e-2;  // (0, 1)
   long max_steps = 2000000;           // time-out, >= 1
   double servo_gain = 0.5;            // dimensionless (PFC wall servo relaxation), > 0
   double max_wall_speed = 0.0;        // m/s, >= 0; 0 = automatic

@@ -168,7 +168,11 @@ double reference_time_step(const Scene& s, double reference_stress) {
   // of 4 sigma (2 r)^2: a floor on the stiffness that a sample at this stress will reach.
   const double rmin = min_radius(s);
   double r = rmin, m = s.density * 4.0 / 3.0 * M_PI * rmin * rmin * rmin;
-  if (s.mass_scaling > 1.0) {
+  if (s.stiffness_masses) {
+    // Every sphere has the largest one's period (set_inertia): its true mass, its stiffness.
+    for (std::int64_t i = 0; i < s.ps.n; ++i) r = std::max(r, s.ps.radius[i]);
+    m = s.density * 4.0 / 3.0 * M_PI * r * r * r;
+  } else if (s.mass_scaling > 1.0) {
     // Density scaling (set_inertia): every sphere up to rmin cbrt(f) weighs f m(rmin), and the
     // largest of them is the stiffest at that mass (this stiffness grows as r).
     double rmax = 0.0;
@@ -515,6 +519,10 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
   if ((k + 1) % p_.check_interval == 0) {
     stability_guard(s);
     const double ub = unbalanced_ratio(s);
+    // In the basin of its minimum the packing's end state no longer depends on the masses,
+    // only the path to it: from here each sphere gets the mass its stiffness calls for.
+    const double below = p_.stiffness_masses_below;
+    if (below > 0.0 && !s.stiffness_masses && ub < below) set_inertia(s, 1.0, true);
     const double se = max_stress_error(s, p_.confining_stress, {true, true, true, true, true, true});
     pr.update("fire", s.step_count, ub, se, convergence_fraction(ub, p_.unbalanced_ratio));
     if (ub < p_.unbalanced_ratio && se < p_.stress_tolerance) {

@@ -87,6 +87,9 @@ struct PrepareSettings {
   double local_damping = 0.7, time_step_safety = 0.3, servo_gain = 0.5, max_wall_speed = 0.0;
   long relax_steps = 20000, relax_reset_interval = 10, max_steps = 2000000, check_interval = 100;
   long history_interval = 100;
+  // FIRE: switch to masses proportional to the radius (set_inertia's `stiffness`) once the
+  // unbalanced ratio is below this; 0: never.
+  double stiffness_masses_below = 0.0;
 };
 
 // A protocol stage as an object whose loop state is explicit, so a run can stop at any step

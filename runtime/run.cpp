@@ -169,6 +169,12 @@ PrepareSettings prepare_settings(const Config& cfg) {
   ps.relax_reset_interval = cfg.prepare.relax_reset_interval;
   ps.max_steps = cfg.prepare.max_steps;
   ps.check_interval = cfg.prepare.check_interval;
+  if (cfg.prepare.masses == "stiffness") {
+    if (cfg.prepare.method != "fire")
+      throw std::runtime_error(cfg.source + ": prepare.masses: \"stiffness\" needs "
+                               "prepare.method = \"fire\" (it is \"" + cfg.prepare.method + "\")");
+    ps.stiffness_masses_below = cfg.prepare.stiffness_masses_below;
+  }
   ps.history_interval = cfg.output.history_interval;
   return ps;
 }
@@ -268,6 +274,7 @@ void record_final(const Config& cfg, const Scene& s, const PsdStats& psd, nlohma
   j["confining_stress"] = cfg.prepare.confining_stress;
   j["density"] = s.density;  // the material's: every mass after the preparation comes from it
   j["mass_scaling"] = cfg.prepare.mass_scaling;
+  j["masses"] = cfg.prepare.masses;
   j["boundary"] = cfg.sample.boundary;
   j["shear_modulus_particle"] = cfg.material.shear_modulus;
   j["steps"] = s.step_count;
@@ -430,7 +437,8 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
   if (!resumed) {
     Built b = build_scene(cfg);
     r.scene = std::move(b.scene);
-    if (cfg.prepare.mass_scaling > 1.0) set_inertia(r.scene, cfg.prepare.mass_scaling);
+    if (cfg.prepare.mass_scaling > 1.0 && cfg.prepare.masses == "true")
+      set_inertia(r.scene, cfg.prepare.mass_scaling);
     record_generation(b, r.summary);
   }
   Scene& s = r.scene;
@@ -488,7 +496,8 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
   for (; r.stage < stages.size(); ++r.stage) {
     Stage& stage = *stages[r.stage];
     run_stage(stage, s, r.history, progress, at_boundary);
-    if ((&stage == &compress || &stage == &fire) && s.mass_scaling > 1.0) {
+    const bool scaled = s.mass_scaling > 1.0 || s.stiffness_masses;
+    if ((&stage == &compress || &stage == &fire) && scaled) {
       // Density scaling ends with the preparation: the probe runs with the true masses, at
       // their time step (the equilibrium reached does not depend on the masses).
       set_inertia(s, 1.0);

@@ -425,6 +425,11 @@ void Scene::io(StateIO& a) {
   a("material.tangential_damping", material.tangential_damping);
   a("density", density);
   if (a.saving() || a.has("mass_scaling")) a("mass_scaling", mass_scaling);
+  if (a.saving() || a.has("stiffness_masses")) {
+    int v = stiffness_masses;
+    a("stiffness_masses", v);
+    stiffness_masses = v != 0;
+  }
   int m = static_cast<int>(model);
   a("model", m);
   if (m < 0 || m > static_cast<int>(ContactModel::MindlinNoSlip))
@@ -810,20 +815,24 @@ double critical_time_step(const Scene& s) {
   return dt;
 }
 
-void set_inertia(Scene& s, double mass_scaling) {
+void set_inertia(Scene& s, double mass_scaling, bool stiffness) {
   ParticleStore& ps = s.ps;
-  double rmin = 1e300;
-  for (std::int64_t i = 0; i < ps.n; ++i) rmin = std::min(rmin, ps.radius[i]);
+  double rmin = 1e300, rmax = 0.0;
+  for (std::int64_t i = 0; i < ps.n; ++i)
+    rmin = std::min(rmin, ps.radius[i]), rmax = std::max(rmax, ps.radius[i]);
   const double floor = mass_scaling * s.density * 4.0 / 3.0 * M_PI * rmin * rmin * rmin;
+  const double per_radius = s.density * 4.0 / 3.0 * M_PI * rmax * rmax;  // kg/m
   for (std::int64_t i = 0; i < ps.n; ++i) {
     const double r = ps.radius[i];
     ps.set_sphere(i, r, s.density);
-    if (mass_scaling > 1.0 && 1.0 / ps.inv_mass[i] < floor) {
-      ps.inv_mass[i] = 1.0 / floor;
-      ps.inv_inertia[i] = 1.0 / (0.4 * floor * r * r);
+    const double m = stiffness ? per_radius * r : floor;
+    if ((stiffness || mass_scaling > 1.0) && 1.0 / ps.inv_mass[i] < m) {
+      ps.inv_mass[i] = 1.0 / m;
+      ps.inv_inertia[i] = 1.0 / (0.4 * m * r * r);
     }
   }
-  s.mass_scaling = mass_scaling;
+  s.mass_scaling = stiffness ? 1.0 : mass_scaling;
+  s.stiffness_masses = stiffness;
 }
 
 void stability_guard(const Scene& s) {

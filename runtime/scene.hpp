@@ -36,6 +36,9 @@ struct Scene {
   HertzMaterial material;
   double density = 2650.0;  // kg/m^3
   double mass_scaling = 1.0;  // inertia floor of the preparation (set_inertia); 1: true masses
+  // Masses of the preparation proportional to the radius (set_inertia): every sphere has the
+  // period of the largest one at the reference stress; false: mass_scaling's floor, if any.
+  bool stiffness_masses = false;
   ContactModel model = ContactModel::Frictionless;
   bool rotation = false;    // integrate angular velocity (automatic for Mindlin models)
   double dt = 0.0;          // s
@@ -211,8 +214,12 @@ std::vector<std::int32_t> contacts_per_particle(const Scene& s);
 double critical_time_step(const Scene& s);
 // Sets every sphere's mass and moment of inertia from its radius and s.density, the mass raised
 // to at least mass_scaling x the lightest sphere's (density scaling; 1: the true masses), and
-// s.mass_scaling, which reference_time_step reads.
-void set_inertia(Scene& s, double mass_scaling);
+// s.mass_scaling, which reference_time_step reads. With `stiffness`, instead, each sphere's
+// mass is the largest sphere's true mass times r / r_max: proportional to the stiffness its
+// contacts reach at a given stress (Hertz: k ~ r at a contact force ~ sigma r^2), so that every
+// sphere has the same critical period, the largest sphere's (a diagonal preconditioner of the
+// preparation: its static end state does not depend on the masses).
+void set_inertia(Scene& s, double mass_scaling, bool stiffness = false);
 // Checks for non-finite state and velocity blow-up; throws InstabilityError naming the cause.
 void stability_guard(const Scene& s);
 

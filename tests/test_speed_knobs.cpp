@@ -234,6 +234,80 @@ TEST(DensityScaling, ResumedInTheScaledCompressionBitwise) {
   EXPECT_GT(a["steps_compress"].get<long>(), 500);  // the stop fell inside the compression
 }
 
+// Stiffness masses: m = m(rmax) r / rmax, so every sphere has the largest one's period
+// sqrt(m / k) at the reference stress (k ~ r); the reference step is that sphere's with its
+// true mass, and set_inertia(s, 1) gives back the true masses bit for bit.
+TEST(StiffnessMasses, EverySphereHasTheLargestOnesPeriod) {
+  Scene s = four_spheres();
+  Scene largest = four_spheres();
+  for (int i = 0; i < 4; ++i) largest.ps.set_sphere(i, 4e-3, largest.density);
+  set_inertia(s, 1.0, true);
+  EXPECT_TRUE(s.stiffness_masses);
+  for (int i = 0; i < 4; ++i) {
+    const double m = 1.0 / s.ps.inv_mass[i], r = s.ps.radius[i];
+    EXPECT_NEAR(m / r, sphere_mass(4e-3, s.density) / 4e-3, 1e-12 * m / r) << i;
+    EXPECT_NEAR(1.0 / s.ps.inv_inertia[i], 0.4 * m * r * r, 1e-12 * m * r * r) << i;
+  }
+  EXPECT_NEAR(reference_time_step(s, 200e3) / reference_time_step(largest, 200e3), 1.0, 1e-12);
+  set_inertia(s, 1.0);
+  const Scene t = four_spheres();
+  EXPECT_FALSE(s.stiffness_masses);
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(s.ps.inv_mass[i], t.ps.inv_mass[i]) << i;
+}
+
+// prepare.masses = "stiffness": FIRE switches to stiffness masses once the unbalanced ratio is
+// below prepare.stiffness_masses_below, so it ends at a larger step than with the true masses
+// (the PSR 2 mixture's radii span 4x); the probe runs with the true masses; the criteria hold.
+TEST(StiffnessMasses, FireSwitchesInTheBasinAndProbesWithTheTrueMasses) {
+  const fs::path dir = test::scratch();
+  const std::string plain = (dir / "plain.h5").string(), stiff = (dir / "stiff.h5").string();
+  const auto a = run_protocol(dense_config({}), plain, 1);
+  const auto b = run_protocol(dense_config({"prepare.masses=\"stiffness\"",
+                                            "prepare.stiffness_masses_below=0.1"}), stiff, 1);
+  EXPECT_EQ(b["masses"].get<std::string>(), "stiffness");
+  const double prep_ratio =
+      last_prepare_dt(read_result(stiff)) / last_prepare_dt(read_result(plain));
+  EXPECT_GT(prep_ratio, 1.5);
+  const double probe_ratio = b["dt"].get<double>() / a["dt"].get<double>();
+  EXPECT_GT(probe_ratio, 0.85);
+  EXPECT_LT(probe_ratio, 1.15);
+  EXPECT_LT(b["unbalanced_ratio"].get<double>(), 1e-3);
+  for (const char* k : {"stress_xx", "stress_yy", "stress_zz"})
+    EXPECT_NEAR(b[k].get<double>() / 200e3, 1.0, 1e-2) << k;
+  EXPECT_THROW(run_protocol(dense_config({"prepare.masses=\"stiffness\"",
+                                          "prepare.method=\"dynamic\""}), "", 1),
+               std::runtime_error);
+}
+
+// The switch is part of the saved state: a run stopped after it and resumed, and a run on two
+// threads, end bitwise where the one-thread run does.
+TEST(StiffnessMasses, ResumedAndTwoThreadsBitwise) {
+  const fs::path dir = test::scratch();
+  const Config cfg = dense_config({"prepare.masses=\"stiffness\"",
+                                   "prepare.stiffness_masses_below=0.1"});
+  const std::string whole = (dir / "whole.h5").string(), parts = (dir / "parts.h5").string();
+  const auto a = run_protocol(cfg, whole, 1);
+  RunOptions stop;
+  stop.threads = 1;
+  stop.stop_at_step = 400 + a["steps_compress"].get<long>() / 2;  // relax ends at 400
+  EXPECT_THROW(run_protocol(cfg, parts, stop), RunInterrupted);
+  RunOptions resume;
+  resume.threads = 1;
+  resume.resume = true;
+  const auto b = run_protocol(cfg, parts, resume);
+  const auto c = run_protocol(cfg, (dir / "two.h5").string(), 2);
+  int compared = 0;
+  for (const auto& [k, v] : a.items()) {
+    if (k.rfind("wall_s", 0) == 0 || k == "cpu_s") continue;
+    EXPECT_EQ(v.dump(), b[k].dump()) << k;
+    if (k != "threads") {
+      EXPECT_EQ(v.dump(), c[k].dump()) << k;
+    }
+    ++compared;
+  }
+  EXPECT_GT(compared, 20);
+}
+
 // The kernels are double only (DESIGN.md's templated real type is not implemented). What a
 // float pair kernel on double positions would cost at the probe: float rounds the centre
 // distance d to ~6e-8 d, which is ~1e-3 of a contact overlap (~1e-3 d at 200 kPa), and the
