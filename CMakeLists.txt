@@ -127,6 +127,14 @@ if(TAMP_TESTS)
     add_test(NAME IsaObjects.ExportOnlyTheirOwnSymbols
              COMMAND bash ${CMAKE_SOURCE_DIR}/tools/check_isa_symbols.sh $<TARGET_OBJECTS:tamp_kernels>)
   endif()
+  # A header included twice compiles under #pragma once, so only this notices it.
+  add_test(NAME Sources.NoHeaderIncludedTwice
+           COMMAND bash ${CMAKE_SOURCE_DIR}/tools/check_includes.sh ${CMAKE_SOURCE_DIR})
+  add_test(NAME Sources.IncludeCheckFindsRepeats
+           COMMAND bash ${CMAKE_SOURCE_DIR}/tools/check_includes.sh
+                   ${CMAKE_SOURCE_DIR}/tests/data/include_twice.txt)
+  set_tests_properties(Sources.IncludeCheckFindsRepeats PROPERTIES
+                       PASS_REGULAR_EXPRESSION "include_twice.txt:6: \"scratch_dir.hpp\" included again")
   include(GoogleTest)
   # Tests run side by side under ctest -j: one OpenMP thread each unless a test asks for more.
   # (One variable only: gtest_discover_tests passes a list's further items on as property
