@@ -1,6 +1,7 @@
 // The `tamp` command line: thin wrappers over the runtime. Every error is one line on stderr
 // and a non-zero exit.
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
@@ -112,6 +113,37 @@ int fit_main(const std::vector<std::string>& inputs, std::string out, const tamp
   return 0;
 }
 
+// Parses the command line. Returns -1 to go on, else the exit status: 0 after --help or
+// --version, 2 (the contract's status for command-line syntax) after one line on stderr.
+int parse_command_line(CLI::App& app, int argc, char** argv) {
+  // The main command takes no values, so its first non-option word names the subcommand.
+  // CLI11 would answer an unknown one with "A subcommand is required".
+  std::string command;
+  for (int i = 1; i < argc && command.empty(); ++i)
+    if (argv[i][0] != '-') command = argv[i];
+  const auto commands = app.get_subcommands([](const CLI::App*) { return true; });
+  if (!command.empty() && std::none_of(commands.begin(), commands.end(), [&](const CLI::App* c) {
+        return c->check_name(command);
+      })) {
+    std::string names;
+    for (const CLI::App* c : commands) names += (names.empty() ? "" : ", ") + c->get_name();
+    std::cerr << "tamp: unknown command '" << command << "' (" << names << ")" << std::endl;
+    return 2;
+  }
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::Success& e) {
+    return app.exit(e);  // prints the help or the version
+  } catch (const CLI::ParseError& e) {
+    std::string what = e.what();
+    std::replace(what.begin(), what.end(), '\n', ' ');
+    const std::string where = command.empty() ? "tamp" : "tamp " + command;
+    std::cerr << where << ": " << what << " (" << where << " --help)" << std::endl;
+    return 2;
+  }
+  return -1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -124,24 +156,9 @@ int main(int argc, char** argv) {
 #endif
   CLI::App app{"tamp: DEM engine for the small-strain stiffness of granular mixtures"};
   app.require_subcommand(1);
-
-  std::string bench_path;
-  tamp::BenchOptions bo;
-  bool bench_json = false, single_grid = false;
-  auto* bench = app.add_subcommand("bench-scene", "time plain DEM on a packing file (periodic)");
-  bench->add_option("packing", bench_path, "packing file: 'N Lx Ly Lz' then 'x y z r' lines")
-      ->required();
-  bench->add_option("--steps", bo.steps, "time steps to run")->capture_default_str();
-  bench->add_option("--mode", bo.mode, "frictionless | mindlin")->capture_default_str();
-  bench->add_option("--threads", bo.threads, "OpenMP threads")->capture_default_str();
-  bench->add_option("--dt", bo.dt, "time step, s (default 0.2 x Rayleigh time of the smallest)");
-  bench->add_option("--near-factor", bo.near_factor,
-                    "near-list skin / Verlet skin, in [0, 1) (0: kernels run over the Verlet list)")
-      ->capture_default_str();
-  bench->add_flag("--json", bench_json, "print one JSON object");
-  bench->add_flag("--single-grid", single_grid, "one cell grid sized by the largest sphere");
-  bench->add_option("--simd", bo.simd, "pair kernel: auto | off | sse2 | avx2 | avx512f")
-      ->capture_default_str();
+  // What result files record as tamp_version and git_commit.
+  app.set_version_flag("--version", "tamp " TAMP_VERSION " (git commit " TAMP_GIT_COMMIT ")",
+                       "print the version and git commit that result files record");
 
   std::string run_config, run_out;
   std::vector<std::string> run_set;
@@ -202,11 +219,25 @@ int main(int argc, char** argv) {
   predict->add_flag("--printed", printed, "the paper's Eqs. (8)-(9) as printed (a and b swapped)")
       ->excludes(predict_fit_opt);
 
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
-  }
+  std::string bench_path;
+  tamp::BenchOptions bo;
+  bool bench_json = false, single_grid = false;
+  auto* bench = app.add_subcommand("bench-scene", "time plain DEM on a packing file (periodic)");
+  bench->add_option("packing", bench_path, "packing file: 'N Lx Ly Lz' then 'x y z r' lines")
+      ->required();
+  bench->add_option("--steps", bo.steps, "time steps to run")->capture_default_str();
+  bench->add_option("--mode", bo.mode, "frictionless | mindlin")->capture_default_str();
+  bench->add_option("--threads", bo.threads, "OpenMP threads")->capture_default_str();
+  bench->add_option("--dt", bo.dt, "time step, s (default 0.2 x Rayleigh time of the smallest)");
+  bench->add_option("--near-factor", bo.near_factor,
+                    "near-list skin / Verlet skin, in [0, 1) (0: kernels run over the Verlet list)")
+      ->capture_default_str();
+  bench->add_flag("--json", bench_json, "print one JSON object");
+  bench->add_flag("--single-grid", single_grid, "one cell grid sized by the largest sphere");
+  bench->add_option("--simd", bo.simd, "pair kernel: auto | off | sse2 | avx2 | avx512f")
+      ->capture_default_str();
+
+  if (const int status = parse_command_line(app, argc, argv); status >= 0) return status;
   try {
     if (*run) {
       if (run_opt.threads < 0) throw std::runtime_error("--threads must be >= 1");

@@ -82,6 +82,47 @@ TEST(Cli, BadPackingLineNamesFileAndLine) {
   EXPECT_NE(r.err.find("bad_pack.txt:3"), std::string::npos) << r.err;
 }
 
+// Command-line syntax exits 2 (DESIGN.md, "Errors"), with one line naming what is wrong;
+// CLI11's own codes (106, 109, ...) and its "Run with --help" second line are not the contract.
+struct BadSyntax {
+  const char* name;
+  const char* args;
+  const char* expect;  // substring of the one-line message
+};
+class CliBadSyntax : public ::testing::TestWithParam<BadSyntax> {};
+TEST_P(CliBadSyntax, ExitTwoOneLine) {
+  const BadSyntax& c = GetParam();
+  Result r = run(c.args);
+  EXPECT_EQ(r.status, 2) << r.err;
+  EXPECT_NE(r.err.find(c.expect), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_EQ(r.out, "");
+}
+INSTANTIATE_TEST_SUITE_P(
+    Kinds, CliBadSyntax,
+    ::testing::Values(
+        BadSyntax{"unknown_command", "frobnicate x.toml",
+                  "unknown command 'frobnicate' (run, sweep, info, fit, predict, bench-scene)"},
+        BadSyntax{"no_command", "", "A subcommand is required"},
+        BadSyntax{"unknown_option", "run x.toml --frobnicate", "tamp run: "},
+        BadSyntax{"missing_argument", "run", "config is required"},
+        BadSyntax{"missing_value", "run x.toml -o", "-o"},
+        BadSyntax{"not_a_number", "sweep g.toml --jobs many", "many"},
+        BadSyntax{"excluded", "predict --psr 2 --fc 0.3 --cn 4 --fit f.json --printed", "excludes"}),
+    [](const auto& info) { return std::string(info.param.name); });
+
+TEST(Cli, HelpAndVersionExitZero) {
+  Result r = run("--help");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("bench-scene"), std::string::npos) << r.out;
+  r = run("run --help");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("--resume"), std::string::npos) << r.out;
+  r = run("--version");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.out, "tamp " TAMP_VERSION " (git commit " TAMP_GIT_COMMIT ")\n");
+}
+
 // Regression: a small mixture against its stored result (tests/data/), stored by this build.
 // Same build and machine: the run is deterministic, so the numbers agree to rounding. Another
 // compiler or libm may change the last bits of the generated mixture, and the packing process
@@ -121,6 +162,10 @@ TEST_P(CliRegression, StoredResultAndThreadIndependence) {
   ASSERT_EQ(info.status, 0) << info.err;
   auto ji = nlohmann::json::parse(info.out);
   EXPECT_EQ(ji["G0"].dump(), ja["G0"].dump());
+  // --version names the commit and version that the result file records.
+  Result v = run("--version");
+  EXPECT_NE(v.out.find(ji["git_commit"].get<std::string>()), std::string::npos) << v.out;
+  EXPECT_NE(v.out.find(ji["tamp_version"].get<std::string>()), std::string::npos) << v.out;
 }
 INSTANTIATE_TEST_SUITE_P(
     Mixtures, CliRegression,
