@@ -15,6 +15,7 @@
 #include "runtime/bench_scene.hpp"
 #include "runtime/config.hpp"
 #include "runtime/fit_report.hpp"
+#include "runtime/result_io.hpp"
 #include "runtime/run.hpp"
 #include "runtime/sweep.hpp"
 
@@ -96,6 +97,8 @@ int sweep_main(const std::string& grid, const std::string& dir, const std::strin
 // prints the Markdown report.
 int fit_main(const std::vector<std::string>& inputs, std::string out, const tamp::FitOptions& o) {
   namespace fs = std::filesystem;
+  if (out.empty()) out = (fs::is_directory(inputs[0]) ? fs::path(inputs[0]) / "fit.json" : fs::path("fit.json")).string();
+  tamp::check_can_write(out);  // FIT.md goes beside it
   const tamp::RunTable table = tamp::load_runs(inputs);
   nlohmann::json fit;
   try {
@@ -104,7 +107,6 @@ int fit_main(const std::vector<std::string>& inputs, std::string out, const tamp
     const std::string more = inputs.size() > 1 ? " (+" + std::to_string(inputs.size() - 1) + " more)" : "";
     throw std::runtime_error(inputs[0] + more + ": " + e.what());
   }
-  if (out.empty()) out = (fs::is_directory(inputs[0]) ? fs::path(inputs[0]) / "fit.json" : fs::path("fit.json")).string();
   fs::path md = out;
   md = md.extension() == ".json" ? md.replace_extension(".md") : fs::path(out + ".md");
   const std::string report = tamp::fit_markdown(fit);

@@ -7,8 +7,10 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <numeric>
@@ -30,6 +32,10 @@ const std::string kCorrupt = "truncated or corrupted HDF5 file";
 
 // Problems are raised without the path; write_result and read_result prefix it once.
 [[noreturn]] void fail(const std::string& what) { throw std::runtime_error(what); }
+// An I/O failure names the OS reason (e.g. "No space left on device").
+[[noreturn]] void fail_os(const std::string& what, int error = errno) {
+  fail(what + ": " + std::strerror(error));
+}
 
 // Owns one HDF5 identifier and closes it with the matching H5?close.
 class Handle {
@@ -776,6 +782,17 @@ void write_file_atomically(const std::string& path, const std::string& bytes,
     std::remove(tmp.c_str());
     throw std::runtime_error(path + ": " + e.what());
   }
+}
+
+void check_can_write(const std::string& path) {
+  const fs::path dir = fs::path(path).parent_path().empty() ? fs::path(".") : fs::path(path).parent_path();
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) fail(path + ": is a directory");
+  std::string probe = (dir / ".tamp-write-test-XXXXXX").string();
+  const int fd = ::mkstemp(probe.data());
+  if (fd < 0) fail_os(path + ": cannot create a file in " + dir.string());
+  ::close(fd);
+  ::unlink(probe.c_str());
 }
 
 ResultData read_result(const std::string& path, bool with_arrays) {

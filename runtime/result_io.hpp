@@ -39,6 +39,11 @@ void write_result(const std::string& path, const ResultData& r);
 void write_file_atomically(const std::string& path, const std::string& bytes,
                            const std::string& tmp = "");
 
+// Refuses, before any computation, an output PATH that could not be written: creates and
+// removes a temporary file in PATH's directory. Throws "PATH: cannot create a file in DIR:
+// <OS reason>" (missing directory, not a directory, no permission, read-only filesystem).
+void check_can_write(const std::string& path);
+
 // Reads a result file; with_arrays = false reads only the root and /results attributes.
 // Throws std::runtime_error with one line "PATH: problem" (not HDF5, truncated or corrupted,
 // missing group or dataset, inconsistent lengths); never prints HDF5's error stack.

@@ -412,6 +412,7 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
   const std::string ckpt = out_path.empty() ? "" : checkpoint_path(out_path);
   if (!ckpt.empty() && ckpt == out_path)
     throw std::runtime_error(out_path + ": a result file must not have the extension .ckpt");
+  if (!out_path.empty()) check_can_write(out_path);  // not only once the run is done
   RunState r;
   bool resumed = false;
   if (opt.resume && !ckpt.empty()) {

@@ -468,11 +468,18 @@ bool finish_run(const SweepPlan& plan, const ChildRun& child, int wait_status) {
   return false;
 }
 
+void make_sweep_dir(const SweepPlan& plan) {
+  std::error_code ec;
+  fs::create_directories(plan.dir, ec);
+  if (ec) throw std::runtime_error(plan.dir + ": cannot create the directory: " + ec.message());
+  check_can_write((fs::path(plan.dir) / "manifest.json").string());
+}
+
 int run_sweep(const SweepPlan& plan, const SweepOptions& options) {
   SweepRecord record(plan);
   record.scan();
   const std::vector<std::size_t> todo = runs_to_do(plan, record, options.shard);
-  fs::create_directories(plan.dir);
+  make_sweep_dir(plan);
   record.update();
   std::cerr << "tamp sweep: " << todo.size() << " runs to do, " << record.n_done() << " of "
             << plan.runs.size() << " done, in " << plan.dir << std::endl;

@@ -120,6 +120,10 @@ bool child_ended(const ChildRun& child, int& wait_status);
 // interruption (exit 75). Returns true on success (exit 0 and a result that reads back).
 bool finish_run(const SweepPlan& plan, const ChildRun& child, int wait_status);
 
+// Creates DIR (plan.dir) and checks that files can be written in it, before any run starts;
+// throws "DIR: ..." naming the OS reason.
+void make_sweep_dir(const SweepPlan& plan);
+
 // Runs this shard's unfinished runs, options.jobs at a time; one status line per finished run
 // on stderr. Returns the number of runs of this shard that failed.
 int run_sweep(const SweepPlan& plan, const SweepOptions& options);

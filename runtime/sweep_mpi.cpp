@@ -97,7 +97,7 @@ int run_sweep_mpi(const SweepPlan& plan, const SweepOptions& options) {
   SweepRecord record(plan);
   record.scan();
   const std::vector<std::size_t> todo = runs_to_do(plan, record, options.shard);
-  std::filesystem::create_directories(plan.dir);
+  make_sweep_dir(plan);
 
   MPI_Init(nullptr, nullptr);
   int rank = 0, n_ranks = 1;

@@ -3,6 +3,7 @@
 // and 2 threads.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -10,6 +11,8 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "cli_util.hpp"
 
@@ -80,6 +83,35 @@ TEST(Cli, BadPackingLineNamesFileAndLine) {
   Result r = run("bench-scene " + p.string() + " --steps 1");
   EXPECT_NE(r.status, 0);
   EXPECT_NE(r.err.find("bad_pack.txt:3"), std::string::npos) << r.err;
+}
+
+// An output path that cannot be written is refused before computing (DESIGN.md, "Errors"),
+// naming the path and the OS reason. The run is configs/default.toml, minutes of CPU time, under
+// a CPU limit of 5 s: checked only at the end, it would be killed (SIGXCPU) instead. A missing
+// folder and a folder under a regular file fail even for root; a read-only folder only without.
+TEST(Cli, UnwritableOutputRefusedBeforeComputing) {
+  const fs::path file = write("plain_file", "x");
+  std::vector<std::pair<fs::path, std::string>> cases = {
+      {scratch() / "missing_dir" / "out.h5", "No such file or directory"},
+      {file / "out.h5", "Not a directory"}};
+  const fs::path read_only = scratch() / "read_only";
+  if (::geteuid() != 0) {
+    fs::create_directories(read_only);
+    fs::permissions(read_only, fs::perms::owner_read | fs::perms::owner_exec);
+    cases.emplace_back(read_only / "out.h5", "Permission denied");
+  }
+  const std::string cfg = std::string(TAMP_SOURCE_DIR) + "/configs/default.toml";
+  for (const auto& [out, reason] : cases) {
+    Result r = run("run " + cfg + " -o " + out.string(), "ulimit -t 5; ");
+    EXPECT_EQ(r.status, 1) << out << ": " << r.err;
+    EXPECT_NE(r.err.find(out.string() + ": cannot create a file in " + out.parent_path().string() +
+                         ": " + reason),
+              std::string::npos)
+        << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_FALSE(fs::exists(out.parent_path() / "out.ckpt"));
+  }
+  if (fs::exists(read_only)) fs::permissions(read_only, fs::perms::owner_all);
 }
 
 // Command-line syntax exits 2 (DESIGN.md, "Errors"), with one line naming what is wrong;

@@ -491,6 +491,26 @@ TEST(FitCli, BadInputIsOneLineAndWritesNothing) {
   expect_error("fit " + (dir / "nothing.h5").string() + " -o " + (dir / "fit.json").string(), "nothing.h5: no such file");
 }
 
+// The output is checked before the runs are read and fitted: one line naming it and the OS reason.
+TEST(FitCli, UnwritableOutputIsOneLineAndWritesNothing) {
+  const fs::path dir = scratch() / "unwritable";
+  write_file(dir / "summary.csv", summary_csv(synthetic_runs({2.0, 3.0, 4.45, 6.0, 7.5, 9.0})));
+  const fs::path file = write_file(dir / "plain_file", "x");
+  for (const auto& [out, reason] : {std::pair{dir / "missing" / "fit.json", "No such file or directory"},
+                                    std::pair{file / "fit.json", "Not a directory"}}) {
+    const Result r = tamp_cli("fit " + dir.string() + " -o " + out.string());
+    EXPECT_EQ(r.status, 1) << out;
+    EXPECT_NE(r.err.find(out.string() + ": cannot create a file in " + out.parent_path().string() +
+                         ": " + reason),
+              std::string::npos)
+        << r.err;
+    EXPECT_EQ(lines(r.err), 1) << r.err;
+    EXPECT_EQ(r.out, "");
+  }
+  EXPECT_FALSE(fs::exists(dir / "fit.json"));
+  EXPECT_FALSE(fs::exists(dir / "fit.md"));
+}
+
 TEST(PredictCli, PaperCoefficientsAndAFitFile) {
   Result r = tamp_cli("predict --psr 9 --fc 0.3 --cn 5.0");
   ASSERT_EQ(r.status, 0) << r.err;

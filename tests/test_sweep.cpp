@@ -326,6 +326,30 @@ TEST(SweepBadInput, OneLineErrorNonZeroExitNothingWritten) {
 #endif
 }
 
+// An output directory that cannot be made or written is refused before any run starts, naming
+// it and the OS reason (under a regular file: fails even for root, as the tests may run).
+TEST(SweepBadInput, UnwritableDirectoryRefusedBeforeAnyRun) {
+  const fs::path file = write("plain_file", "x");
+  for (const fs::path& dir : {file / "sweep", file}) {
+    const Result r = run("sweep " + small_grid().string() + " -o " + dir.string());
+    EXPECT_EQ(r.status, 1) << dir;
+    EXPECT_EQ(r.err.rfind("tamp: " + dir.string() + ": cannot create the directory: ", 0), 0u)
+        << r.err;
+    EXPECT_EQ(lines(r.err), 1) << r.err;
+  }
+  if (::geteuid() != 0) {
+    const fs::path read_only = scratch() / "read_only_sweep";
+    fs::create_directories(read_only);
+    fs::permissions(read_only, fs::perms::owner_read | fs::perms::owner_exec);
+    const Result r = run("sweep " + small_grid().string() + " -o " + read_only.string());
+    fs::permissions(read_only, fs::perms::owner_all);
+    EXPECT_EQ(r.status, 1);
+    EXPECT_NE(r.err.find(read_only.string() + ": Permission denied"), std::string::npos) << r.err;
+    EXPECT_EQ(lines(r.err), 1) << r.err;
+    EXPECT_TRUE(fs::is_empty(read_only));
+  }
+}
+
 TEST(SweepRun, KilledPartWayThenRerunEqualsUninterrupted) {
   const fs::path ref = reference_sweep();
   const fs::path dir = scratch() / "killed";
