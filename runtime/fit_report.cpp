@@ -1,8 +1,10 @@
 #include "runtime/fit_report.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -382,13 +384,15 @@ void write_text_files(const std::vector<std::pair<std::string, std::string>>& fi
       write_file_atomically(temps.back(), text, temps.back() + ".part");
     } catch (const std::runtime_error&) {
       cleanup();
-      throw std::runtime_error(path + ": cannot write");
+      throw;  // "PATH.tmp: cannot write PATH.tmp.part: <OS reason>"
     }
   }
   for (std::size_t i = 0; i < files.size(); ++i)
     if (std::rename(temps[i].c_str(), files[i].first.c_str()) != 0) {
+      const int error = errno;
       cleanup();
-      throw std::runtime_error(files[i].first + ": cannot rename " + temps[i] + " into place");
+      throw std::runtime_error(files[i].first + ": cannot rename " + temps[i] +
+                               " into place: " + std::strerror(error));
     }
 }
 

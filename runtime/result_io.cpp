@@ -203,12 +203,55 @@ void write_columns(hid_t file, const std::string& group,
   for (const auto& [name, column] : columns) write_dataset(file, group + "/" + name, column);
 }
 
-void write_hdf5(const std::string& file_name, const ResultData& r) {
+// Bob Jenkins' lookup3 hashlittle() read byte by byte, initial value 0: the checksum of HDF5's
+// metadata (H5_checksum_lookup3).
+std::uint32_t lookup3(const unsigned char* k, std::size_t length) {
+  const auto rot = [](std::uint32_t x, int r) { return (x << r) | (x >> (32 - r)); };
+  std::uint32_t a, b, c;
+  a = b = c = 0xdeadbeef + static_cast<std::uint32_t>(length);
+  const auto word = [&](std::size_t at, std::size_t n) {  // little-endian, n <= 4 bytes
+    std::uint32_t v = 0;
+    for (std::size_t i = 0; i < n; ++i) v |= static_cast<std::uint32_t>(k[at + i]) << (8 * i);
+    return v;
+  };
+  for (; length > 12; length -= 12, k += 12) {
+    a += word(0, 4), b += word(4, 4), c += word(8, 4);
+    a -= c, a ^= rot(c, 4), c += b, b -= a, b ^= rot(a, 6), a += c, c -= b, c ^= rot(b, 8), b += a;
+    a -= c, a ^= rot(c, 16), c += b, b -= a, b ^= rot(a, 19), a += c, c -= b, c ^= rot(b, 4), b += a;
+  }
+  if (length == 0) return c;
+  a += word(0, std::min<std::size_t>(length, 4));
+  if (length > 4) b += word(4, std::min<std::size_t>(length - 4, 4));
+  if (length > 8) c += word(8, length - 8);
+  c ^= b, c -= rot(b, 14), a ^= c, a -= rot(c, 11), b ^= a, b -= rot(a, 25), c ^= b, c -= rot(b, 16);
+  a ^= c, a -= rot(c, 4), b ^= a, b -= rot(a, 14), c ^= b, c -= rot(b, 24);
+  return c;
+}
+
+// H5Fget_file_image of libhdf5 before 2.0 clears the superblock's status flags ("open for
+// writing") in the image without updating the checksum over them (HDFGroup/hdf5#1915), so the
+// image would not open. Superblock versions 2 and 3, at byte 0: signature (8), version, sizes
+// of offsets and of lengths, flags, four addresses, then the checksum of all that.
+void repair_superblock_checksum(std::string& image) {
+  const auto* bytes = reinterpret_cast<unsigned char*>(image.data());
+  if (image.size() < 12 || bytes[8] < 2) return;  // versions 0 and 1 have no checksum
+  const std::size_t end = 12 + 4 * std::size_t{bytes[9]};
+  if (image.size() < end + 4) fail("HDF5 file image shorter than its superblock");
+  const std::uint32_t sum = lookup3(bytes, end);
+  for (std::size_t i = 0; i < 4; ++i) image[end + i] = static_cast<char>(sum >> (8 * i));
+}
+
+// The file is built in memory (HDF5's core driver, no backing store) and returned as its bytes,
+// which write_result writes itself. So HDF5 never meets a failing write: after one (a full
+// disk, seen only when a dataset or the file is closed), libhdf5 1.10.8 leaves the file
+// half-closed and its exit handler crashes (SIGSEGV) closing it again; nor does it say why.
+std::string hdf5_image(const std::string& file_name, const ResultData& r) {
   // Format 1.8 or later: its metadata carries checksums, so the reader detects corruption.
   Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
   H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V18, H5F_LIBVER_V18);
+  H5Pset_fapl_core(fapl.get(), 1 << 20, false);
   Handle file(H5Fcreate(file_name.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), H5Fclose);
-  if (!file.ok()) fail("cannot create " + file_name);
+  if (!file.ok()) fail("cannot create " + file_name + " in memory");
   const hid_t f = file.get();
 
   write_string_attribute(f, "root", "tamp_version", r.version);
@@ -240,7 +283,14 @@ void write_hdf5(const std::string& file_name, const ResultData& r) {
   std::iota(vertices.begin(), vertices.end(), 0);
   write_dataset(f, "/xdmf/polyvertex", vertices);
 
-  if (H5Fflush(f, H5F_SCOPE_GLOBAL) < 0 || !file.close()) fail("cannot finish " + file_name);
+  // The flush puts the cached metadata into the image; H5Fget_file_image alone leaves it out.
+  if (H5Fflush(f, H5F_SCOPE_GLOBAL) < 0) fail("cannot finish " + file_name + " in memory");
+  const ssize_t size = H5Fget_file_image(f, nullptr, 0);
+  std::string image(size > 0 ? static_cast<std::size_t>(size) : 0, '\0');
+  if (size <= 0 || H5Fget_file_image(f, image.data(), image.size()) != size || !file.close())
+    fail("cannot finish " + file_name + " in memory");
+  repair_superblock_checksum(image);
+  return image;
 }
 
 std::string xml_escape(const std::string& s) {
@@ -307,22 +357,26 @@ std::string xdmf_text(const std::string& h5_name, std::size_t n_particles) {
 // fsync so that after rename() the new name never points at data still in the page cache.
 void sync_file(const std::string& name) {
   const int fd = ::open(name.c_str(), O_RDONLY);
-  if (fd < 0) fail("cannot reopen " + name + " to sync it");
+  if (fd < 0) fail_os("cannot reopen " + name + " to sync it");
   const int rc = ::fsync(fd);
+  const int error = errno;
   ::close(fd);
-  if (rc != 0) fail("cannot sync " + name);
+  if (rc != 0) fail_os("cannot sync " + name, error);
 }
 
 void write_text_file(const std::string& name, const std::string& text) {
   std::FILE* f = std::fopen(name.c_str(), "wb");
-  if (!f) fail("cannot create " + name);
-  const bool written = std::fwrite(text.data(), 1, text.size(), f) == text.size();
-  if (std::fclose(f) != 0 || !written) fail("cannot write " + name);
+  if (!f) fail_os("cannot create " + name);
+  // A full disk shows in fwrite or, for the buffered tail, only in fclose.
+  errno = 0;
+  int error = std::fwrite(text.data(), 1, text.size(), f) == text.size() ? 0 : errno ? errno : EIO;
+  if (std::fclose(f) != 0 && error == 0) error = errno;
+  if (error != 0) fail_os("cannot write " + name, error);
   sync_file(name);
 }
 
 void rename_into_place(const std::string& from, const std::string& to) {
-  if (std::rename(from.c_str(), to.c_str()) != 0) fail("cannot rename " + from + " to " + to);
+  if (std::rename(from.c_str(), to.c_str()) != 0) fail_os("cannot rename " + from + " to " + to);
 }
 
 // Makes the renames themselves durable; best effort, as not every file system allows it.
@@ -754,11 +808,12 @@ void write_result(const std::string& path, const ResultData& r) {
   try {
     if (xdmf == fs::path(path)) fail("a result file must not have the extension .xdmf");
     check_result(r);
+    std::string image;
     {
       QuietHdf5 quiet;
-      write_hdf5(tmp, r);
+      image = hdf5_image(tmp, r);
     }
-    sync_file(tmp);
+    write_text_file(tmp, image);
     write_text_file(xdmf_tmp, xdmf_text(fs::path(path).filename().string(), r.x.size()));
     // The .xdmf goes first, so a complete PATH always has its companion.
     rename_into_place(xdmf_tmp, xdmf.string());

@@ -377,7 +377,8 @@ void resume(const std::string& path, const Config& cfg, RunState& r,
                  "the result may differ in the last bits from an uninterrupted run\n",
                  path.c_str(), version.c_str(), commit.c_str(), TAMP_VERSION, TAMP_GIT_COMMIT);
   run_state_io(a, text, r, stages);
-  if (r.stage >= stages.size())
+  // stage == stages.size(): every stage done, the result file not yet written.
+  if (r.stage > stages.size())
     throw std::runtime_error(path + ": checkpoint names stage " + std::to_string(r.stage) +
                              " of " + std::to_string(stages.size()));
 }
@@ -420,7 +421,9 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
       resume(ckpt, cfg, r, stages);
       resumed = true;
       std::fprintf(stderr, "tamp: resuming %s at step %lld (%s)\n", ckpt.c_str(),
-                   static_cast<long long>(r.scene.step_count), stages[r.stage]->timing.name.c_str());
+                   static_cast<long long>(r.scene.step_count),
+                   r.stage < stages.size() ? stages[r.stage]->timing.name.c_str()
+                                           : "every stage done: writing the result");
     } else {
       std::fprintf(stderr, "tamp: no checkpoint %s; starting from the beginning\n", ckpt.c_str());
     }
@@ -515,7 +518,21 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
   // What a run costs on a shared machine: wall time grows with the load, CPU time much less.
   j["cpu_s"] = r.cpu_s + session_cpu_s();
   if (!out_path.empty()) {
-    write_result(out_path, result_data(cfg, s, r.history, psd, j));
+    try {
+      write_result(out_path, result_data(cfg, s, r.history, psd, j));
+    } catch (const std::runtime_error& e) {
+      // Keep what was computed (a full disk may have room for the checkpoint once the partial
+      // result is gone): then --resume only writes the result.
+      std::string kept;
+      try {
+        save();
+        kept = "; the computed state is in " + ckpt + ": rerun with --resume to write the result";
+      } catch (const std::runtime_error& c) {
+        kept = std::string("; nor could the computed state be saved (") + c.what() + ")" +
+               (std::filesystem::exists(ckpt) ? "; " + ckpt + " holds the last checkpoint" : "");
+      }
+      throw std::runtime_error(e.what() + kept);
+    }
     // Only once the result is in place: a kill in between leaves both, and a resume redoes
     // the tail and writes the same result.
     std::filesystem::remove(ckpt);

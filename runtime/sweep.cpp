@@ -291,6 +291,20 @@ void SweepRecord::update() {
     runs.push_back(std::move(e));
   }
   const bool complete = done_.size() == plan_.runs.size();
+  // The summary first, so that the manifest names it only once it is there.
+  const std::string summary = (fs::path(plan_.dir) / "summary.csv").string();
+  std::string summary_error;
+  if (!complete) {
+    // Under the lock and with results only ever added, an incomplete view is the newest one:
+    // a summary left from another grid in this DIR would be stale.
+    fs::remove(summary);
+  } else {
+    try {
+      write_shared(summary, summary_csv());
+    } catch (const std::runtime_error& e) {
+      summary_error = e.what();
+    }
+  }
   nlohmann::ordered_json m;
   m["grid"] = plan_.grid_path;
   m["base"] = plan_.base_path;
@@ -301,17 +315,22 @@ void SweepRecord::update() {
   m["runs_failed"] = n_failed;
   m["runs_interrupted"] = n_interrupted;
   m["runs_pending"] = plan_.runs.size() - done_.size() - n_failed - n_interrupted;
-  m["summary"] = complete ? nlohmann::ordered_json("summary.csv") : nlohmann::ordered_json(nullptr);
+  m["summary"] = complete && summary_error.empty() ? nlohmann::ordered_json("summary.csv")
+                                                    : nlohmann::ordered_json(nullptr);
   m["runs"] = std::move(runs);
   write_shared((fs::path(plan_.dir) / "manifest.json").string(), m.dump(2) + "\n");
+  if (!summary_error.empty()) throw std::runtime_error(summary_error);
+}
 
-  const std::string summary = (fs::path(plan_.dir) / "summary.csv").string();
-  if (!complete) {
-    // Under the lock and with results only ever added, an incomplete view is the newest one:
-    // a summary left from another grid in this DIR would be stale.
-    fs::remove(summary);
-    return;
+void SweepRecord::refresh() {
+  try {
+    update();
+  } catch (const std::runtime_error& e) {
+    std::cerr << "tamp sweep: warning: " << e.what() << std::endl;
   }
+}
+
+std::string SweepRecord::summary_csv() const {
   std::vector<std::string> fields;
   for (const auto& [i, j] : done_)
     for (const auto& [k, v] : j.items())
@@ -328,7 +347,7 @@ void SweepRecord::update() {
     row.back() = '\n';
     csv += row;
   }
-  write_shared(summary, csv);
+  return csv;
 }
 
 std::string SweepRecord::describe(std::size_t run) const {
@@ -497,7 +516,7 @@ int run_sweep(const SweepPlan& plan, const SweepOptions& options) {
         continue;
       }
       if (!finish_run(plan, *it, status)) ++failed;
-      record.update();
+      record.refresh();
       std::cerr << "tamp sweep: [" << ++finished << "/" << todo.size() << "] "
                 << record.describe(it->run) << std::endl;
       it = running.erase(it);

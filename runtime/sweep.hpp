@@ -80,6 +80,10 @@ class SweepRecord {
   // scan(), then rewrites manifest.json, and summary.csv when every run is done; under the
   // directory lock, so that concurrent shards leave the newest state behind.
   void update();
+  // update() between runs: a manifest or summary that cannot be written is a warning on stderr
+  // (both are derived from the runs' files, and the next update rewrites them), so that the
+  // runs in flight go on; the sweep's last update() throws.
+  void refresh();
   // One line for a finished run: "NAME: done in 3.2 s (G0 = ...)" or "NAME: FAILED ...".
   std::string describe(std::size_t run) const;
   std::size_t n_done() const { return done_.size(); }
@@ -90,6 +94,7 @@ class SweepRecord {
 
  private:
   nlohmann::json failure(std::size_t run) const;  // the sidecar, or null
+  std::string summary_csv() const;                // of the done runs, varied keys first
   std::size_t n_with(const std::string& status_name) const;
   const SweepPlan& plan_;
   std::map<std::size_t, nlohmann::json> done_;  // run index -> result summary

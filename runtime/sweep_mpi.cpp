@@ -38,7 +38,7 @@ int coordinate(const SweepPlan& plan, const SweepOptions& options, SweepRecord& 
   std::optional<ChildRun> own;
   const auto report = [&](std::size_t run, bool ok) {
     failed += !ok;
-    record.update();
+    record.refresh();
     std::cerr << "tamp sweep: [" << ++finished << "/" << todo.size() << "] " << record.describe(run)
               << std::endl;
   };

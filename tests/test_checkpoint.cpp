@@ -4,12 +4,14 @@
 // loads and resumes to the same result; damaged files give one-line errors.
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <array>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -106,8 +108,10 @@ double scalar(const ResultData& r, const std::string& name) {
   return 0.0;
 }
 
-// `tamp ARGS` as a child process, stdout and stderr to files in dir.
-pid_t spawn(const std::vector<std::string>& args, const fs::path& dir) {
+// `tamp ARGS` as a child process, stdout and stderr to files in dir. With file_size > 0, under
+// RLIMIT_FSIZE of that many bytes and with SIGXFSZ ignored: a write past it fails with EFBIG
+// ("File too large"), as one on a full disk fails with ENOSPC, whoever runs the test.
+pid_t spawn(const std::vector<std::string>& args, const fs::path& dir, rlim_t file_size = 0) {
   std::vector<std::string> all = {TAMP_BINARY};
   all.insert(all.end(), args.begin(), args.end());
   std::vector<char*> argv;
@@ -117,6 +121,11 @@ pid_t spawn(const std::vector<std::string>& args, const fs::path& dir) {
   const pid_t pid = ::fork();
   if (pid == 0) {
     if (!std::freopen(out.c_str(), "w", stdout) || !std::freopen(err.c_str(), "w", stderr)) ::_exit(126);
+    if (file_size > 0) {
+      const rlimit limit{file_size, file_size};
+      if (::setrlimit(RLIMIT_FSIZE, &limit) != 0 || std::signal(SIGXFSZ, SIG_IGN) == SIG_ERR)
+        ::_exit(125);
+    }
     ::execv(argv[0], argv.data());
     ::_exit(127);
   }
@@ -403,6 +412,57 @@ TEST(CrashSafety, SigkillAtTwentyMomentsLeavesOnlyValidFiles) {
   EXPECT_GT(with_checkpoint, 5);
   std::printf("20 SIGKILLs over a %.2f s run: %d left a result, %d a checkpoint\n", run_s,
               with_result, with_checkpoint);
+}
+
+// The result cannot be written for want of space (a 16 KiB file size limit: the result and the
+// checkpoint need about 110 and 130 KiB): one line naming the file and the OS reason, exit 1,
+// no partial file. libhdf5 1.10.8 reported "cannot finish" without a reason and then died of
+// SIGSEGV at exit. The checkpoint does not fit either, and the line says so.
+TEST(FullDisk, ResultNotWrittenIsOneLineWithTheReasonAndLeavesNoFile) {
+  const fs::path dir = fresh_dir("full_disk");
+  const fs::path cfg = write_config(dir, "fire");
+  const fs::path out = dir / "full.h5";
+  const int status = wait_for(spawn(run_args(cfg, out), dir, 16 * 1024));
+  const std::string err = slurp(dir / "stderr");
+  EXPECT_EQ(status, 1) << err;
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+  EXPECT_EQ(err.rfind("tamp: " + out.string() + ": cannot write " + out.string() +
+                          ".tmp: File too large; nor could the computed state be saved (",
+                      0),
+            0u)
+      << err;
+  std::set<std::string> left;
+  for (const auto& e : fs::directory_iterator(dir)) left.insert(e.path().filename().string());
+  EXPECT_EQ(left, (std::set<std::string>{cfg.filename().string(), "stdout", "stderr"}));
+}
+
+// When the result cannot be written but the checkpoint can (here OUT.h5.tmp is taken by a
+// directory), the finished state is saved: --resume then only writes the result, the same as
+// an uninterrupted run's.
+TEST(FullDisk, FinishedStateKeptForResumeWhenTheResultCannotBeWritten) {
+  const fs::path dir = fresh_dir("result_blocked");
+  const fs::path cfg = write_config(dir, "fire");
+  ASSERT_EQ(tamp_cli(run_args(cfg, dir / "ref.h5"), dir), 0) << slurp(dir / "stderr");
+  const fs::path out = dir / "blocked.h5", ckpt = tamp::checkpoint_path(out.string());
+  fs::create_directories(out.string() + ".tmp");
+  std::ofstream(out.string() + ".tmp/keep") << "x";  // not empty: remove() leaves it
+  ASSERT_EQ(tamp_cli(run_args(cfg, out), dir), 1);
+  std::string err = slurp(dir / "stderr");
+  EXPECT_EQ(err, "tamp: " + out.string() + ": cannot create " + out.string() +
+                     ".tmp: Is a directory; the computed state is in " + ckpt.string() +
+                     ": rerun with --resume to write the result\n");
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_FALSE(fs::exists(dir / "blocked.xdmf"));
+  ASSERT_TRUE(fs::exists(ckpt));
+  fs::remove_all(out.string() + ".tmp");
+  ASSERT_EQ(tamp_cli(run_args(cfg, out, {"--resume"}), dir), 0) << slurp(dir / "stderr");
+  err = slurp(dir / "stderr");
+  EXPECT_NE(err.find("(every stage done: writing the result)"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(ckpt));
+  const ResultData ref = tamp::read_result((dir / "ref.h5").string());
+  const ResultData resumed = tamp::read_result(out.string());
+  expect_same_result(ref, resumed, "result written on --resume after a failed write");
+  EXPECT_EQ(scalar(resumed, "steps"), scalar(ref, "steps"));
 }
 
 // A truncated or byte-flipped result file gives `tamp info` one line naming it and a non-zero

@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -440,6 +441,72 @@ TEST(SweepRun, InterruptedRunRecordedThenResumed) {
       << log;
   EXPECT_FALSE(fs::exists(dir / (name + ".ckpt")));  // consumed
   expect_same_sweep(ref, dir);
+}
+
+// Files whose names start with PREFIX (the per-process temporaries NAME.tmp.PID).
+std::set<std::string> files_starting(const fs::path& dir, const std::string& prefix) {
+  std::set<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().filename().string().rfind(prefix, 0) == 0) names.insert(e.path().filename());
+  return names;
+}
+
+// A file of a sweep that cannot be written, as on a full disk: the small sweep runs into DIR,
+// and once `ready` holds, DIR/FILE.tmp.PID (FILE's temporary, named after the sweep's pid) is
+// taken by a directory. Returns the sweep's log once it has ended with exit status 1 and one
+// last line naming FILE and the OS reason; `warned`: that line came as a warning before.
+// Then, with room again, the rerun must run nothing and leave the files of an uninterrupted
+// sweep.
+std::string sweep_with_blocked_file(const fs::path& dir, const std::string& file, bool warned,
+                                    const std::function<bool()>& ready) {
+  const fs::path ref = reference_sweep(), log = dir.string() + ".log";
+  const std::string grid = small_grid().string();
+  fs::create_directories(dir);
+  const pid_t pid = start_sweep(grid, dir, log);
+  EXPECT_GT(pid, 0);
+  const auto t0 = std::chrono::steady_clock::now();
+  while (!ready() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(120))
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  const fs::path blocked = dir / (file + ".tmp." + std::to_string(pid));
+  fs::create_directories(blocked);
+  std::ofstream(blocked / "keep") << "x";  // not empty: remove() leaves it
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  const std::string err = slurp(log);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << err;
+  const std::string why =
+      (dir / file).string() + ": cannot create " + blocked.string() + ": Is a directory\n";
+  EXPECT_EQ(err.substr(err.rfind('\n', err.size() - 2) + 1), "tamp: " + why) << err;
+  EXPECT_EQ(err.find("tamp sweep: warning: " + why) != std::string::npos, warned) << err;
+  EXPECT_NO_THROW(nlohmann::json::parse(slurp(dir / "manifest.json")));
+  // The summary is written before the manifest, and only whole.
+  EXPECT_EQ(fs::exists(dir / "summary.csv"), file != "summary.csv");
+  fs::remove_all(blocked);
+  EXPECT_EQ(files_starting(dir, file + ".tmp"), std::set<std::string>{});
+  const std::string kept = slurp(dir / "manifest.json");
+
+  const Result r = run("sweep " + grid + " -o " + dir.string());
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("0 runs to do"), std::string::npos) << r.err;
+  expect_same_sweep(ref, dir);
+  return kept;
+}
+
+// The manifest cannot be written part-way (after the first run): each update says so in a
+// warning and the runs go on; the sweep's last update fails.
+TEST(SweepFullDisk, ManifestNotWrittenPartWayRunsGoOnAndTheRerunWritesIt) {
+  const fs::path dir = scratch() / "manifest_blocked";
+  sweep_with_blocked_file(dir, "manifest.json", true, [&] { return !files_with(dir, ".h5").empty(); });
+}
+
+// summary.csv cannot be written once every run is done: the manifest, written after it, says
+// the runs are done and names no summary.
+TEST(SweepFullDisk, SummaryNotWrittenIsAnErrorAndTheRerunWritesIt) {
+  const fs::path dir = scratch() / "summary_blocked";
+  const auto m = nlohmann::json::parse(
+      sweep_with_blocked_file(dir, "summary.csv", true, [] { return true; }));
+  EXPECT_EQ(m["runs_done"], 4);
+  EXPECT_TRUE(m["summary"].is_null());
 }
 
 TEST(SweepRun, TwoJobsEqualOneJob) {
