@@ -111,6 +111,11 @@ int fit_main(const std::vector<std::string>& inputs, std::string out, const tamp
   md = md.extension() == ".json" ? md.replace_extension(".md") : fs::path(out + ".md");
   const std::string report = tamp::fit_markdown(fit);
   tamp::write_text_files({{out, fit.dump(2) + "\n"}, {md.string(), report}});
+  // What could not be computed is said in both files, and here.
+  for (const std::string part : {"ln_fit", "validation"})
+    if (fit.contains(part + "_skipped"))
+      std::cerr << "tamp fit: " << part << " not computed: " << fit[part + "_skipped"].get<std::string>()
+                << std::endl;
   std::cout << report;
   return 0;
 }

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 
@@ -216,31 +217,42 @@ json fit_runs(const RunTable& table, const FitOptions& opt) {
     fits.push_back(f);
   }
   out["fits"] = fits;
+  if (std::none_of(fits.begin(), fits.end(), [](const json& f) { return f.contains("a"); }))
+    throw FitError("no PSR has an Eq. (7) fit" + skipped_note);
 
-  LnPsrFit ln;
+  // The per-PSR fits stand on their own: without 3 PSR values the ln(PSR) fit, and what is
+  // built on it, is null or empty with its reason, and the rest is still written.
+  std::optional<LnPsrFit> ln;
   try {
     ln = fit_ln_psr(fit_psr, fit_a, fit_b);
+    auto line = [](const LineFit& l) { return json{{"slope", l.slope}, {"intercept", l.intercept}, {"r2", l.r2}}; };
+    out["ln_fit"] = {{"a", line(ln->a)}, {"b", line(ln->b)}, {"n", fit_psr.size()}, {"psr", fit_psr}};
   } catch (const FitError& e) {
-    throw FitError(std::string(e.what()) + " (fitted, not held out: PSR " + psr_list(fit_psr) + ")" + skipped_note);
+    out["ln_fit"] = nullptr;
+    out["ln_fit_skipped"] = std::string(e.what()) + " (fitted, not held out: PSR " + psr_list(fit_psr) + ")";
   }
-  auto line = [](const LineFit& l) { return json{{"slope", l.slope}, {"intercept", l.intercept}, {"r2", l.r2}}; };
-  out["ln_fit"] = {{"a", line(ln.a)}, {"b", line(ln.b)}, {"n", fit_psr.size()}, {"psr", fit_psr}};
 
   json validation = json::array();
-  for (double h : opt.holdout) {
-    const auto g = std::find_if(groups.begin(), groups.end(), [&](const PsrGroup& g) { return same_psr(g.psr, h); });
-    if (g == groups.end()) validation.push_back({{"psr", h}, {"n", 0}, {"skipped", "no runs at this PSR"}});
-    else validation.push_back(validate_psr(*g, ln, cu_f, cu_c));
+  if (!ln && !opt.holdout.empty()) {
+    out["validation_skipped"] = "it predicts from the ln(PSR) fit of Eqs. (8)-(9), not computed";
+  } else {
+    for (double h : opt.holdout) {
+      const auto g = std::find_if(groups.begin(), groups.end(), [&](const PsrGroup& g) { return same_psr(g.psr, h); });
+      if (g == groups.end()) validation.push_back({{"psr", h}, {"n", 0}, {"skipped", "no runs at this PSR"}});
+      else validation.push_back(validate_psr(*g, *ln, cu_f, cu_c));
+    }
   }
   out["validation"] = validation;
 
   std::vector<double> cu_measured, cu_model, e;
   for (const Point& p : pts) {
     cu_measured.push_back(p.cu_m);
-    cu_model.push_back(cu_m_eq7(p.row->fines_content, ln.a_at(p.row->psr), ln.b_at(p.row->psr), cu_f, cu_c));
+    if (ln) cu_model.push_back(cu_m_eq7(p.row->fines_content, ln->a_at(p.row->psr), ln->b_at(p.row->psr), cu_f, cu_c));
     e.push_back(p.row->void_ratio);
   }
-  out["e_vs_Cu_m"] = {{"eq4", rank_entry(cu_measured, e)}, {"eq7_9", rank_entry(cu_model, e)}};
+  out["e_vs_Cu_m"] = {{"eq4", rank_entry(cu_measured, e)},
+                      {"eq7_9", ln ? rank_entry(cu_model, e)
+                                   : json{{"n", 0}, {"skipped", "no ln(PSR) fit of Eqs. (8)-(9)"}}}};
   out["excluded"] = excluded;
   require_finite(out, "fit");
   return out;
@@ -266,13 +278,21 @@ std::string fit_markdown(const json& fit) {
       << " | " << f["n"].get<std::size_t>() << " | " << text(note) << " |\n";
   }
   const json& ln = fit["ln_fit"];
-  m << "\n## Eqs. (8)-(9): a, b = slope ln(PSR) + intercept (" << ln["n"].get<std::size_t>()
-    << " PSR values)\n\n| | slope | intercept | R^2 |\n|---|---|---|---|\n";
-  for (const char* k : {"a", "b"})
-    m << "| " << k << " | " << num(ln[k]["slope"]) << " | " << num(ln[k]["intercept"]) << " | "
-      << num(ln[k]["r2"]) << " |\n";
+  if (ln.is_null()) {
+    m << "\n## Eqs. (8)-(9): a, b = slope ln(PSR) + intercept\n\nNot computed: "
+      << text(fit["ln_fit_skipped"]) << ".\n";
+  } else {
+    m << "\n## Eqs. (8)-(9): a, b = slope ln(PSR) + intercept (" << ln["n"].get<std::size_t>()
+      << " PSR values)\n\n| | slope | intercept | R^2 |\n|---|---|---|---|\n";
+    for (const char* k : {"a", "b"})
+      m << "| " << k << " | " << num(ln[k]["slope"]) << " | " << num(ln[k]["intercept"]) << " | "
+        << num(ln[k]["r2"]) << " |\n";
+  }
   m << "\n## Validation: Eqs. (7)-(9) and (3) at held-out PSR\n";
-  if (fit["validation"].empty()) m << "\nNo PSR held out.\n";
+  if (fit.contains("validation_skipped"))
+    m << "\nNot computed: " << text(fit["validation_skipped"]) << ".\n";
+  else if (fit["validation"].empty())
+    m << "\nNo PSR held out.\n";
   for (const json& v : fit["validation"]) {
     m << "\n### PSR " << num(v["psr"]);
     if (v.contains("skipped")) {
@@ -341,6 +361,10 @@ CuModel cu_model_from_fit(const std::string& path) {
     if (!j.contains(p) || !j[p].is_number()) throw std::runtime_error(path + ": " + p.to_string() + ": missing or not a number");
     return j[p].get<double>();
   };
+  if (j.contains("ln_fit") && j["ln_fit"].is_null())
+    throw std::runtime_error(path + ": /ln_fit: not computed (" +
+                             j.value("ln_fit_skipped", std::string("no reason given")) +
+                             "); a prediction needs it");
   CuModel m;
   m.ln.a = {get(json::json_pointer("/ln_fit/a/slope")), get(json::json_pointer("/ln_fit/a/intercept")), 0.0, 0};
   m.ln.b = {get(json::json_pointer("/ln_fit/b/slope")), get(json::json_pointer("/ln_fit/b/intercept")), 0.0, 0};

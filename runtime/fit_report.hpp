@@ -30,7 +30,9 @@ struct FitOptions {
 };
 
 // Throws FitError (one line) when no run can enter the fit, Cu_f or Cu_c is neither measured
-// nor given, or fewer than 3 PSR values (not held out) have an Eq. (7) fit.
+// nor given, or no PSR has an Eq. (7) fit. With fewer than 3 PSR values (not held out) fitted,
+// "ln_fit" is null and "ln_fit_skipped" says why; then "validation" is empty, with
+// "validation_skipped", and e_vs_Cu_m.eq7_9 is skipped.
 nlohmann::json fit_runs(const RunTable& table, const FitOptions& options);
 
 // The report of a fit_runs result: tables of the fits, the validation, the rank correlation,

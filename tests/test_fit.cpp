@@ -353,11 +353,25 @@ TEST(FitRuns, FractionCuWeightedBySphereCount) {
 
 // Bad data: a clear error or a per-PSR "skipped" reason, never a NaN.
 TEST(FitRuns, TooFewPointsSinglePsrAndBadRunsAreReported) {
+  // One PSR: its Eq. (7) fit stands; the ln(PSR) fit and what rests on it say why they are not.
   tamp::RunTable single;
   single.rows = synthetic_runs({7.5});
-  const std::string e = fit_error([&] { tamp::fit_runs(single, {}); });
-  EXPECT_NE(e.find("3 or more PSR values, got 1"), std::string::npos) << e;
-  EXPECT_NE(e.find("PSR 7.5"), std::string::npos) << e;
+  const json one = tamp::fit_runs(single, {});
+  ASSERT_EQ(one["fits"].size(), 1u);
+  EXPECT_NEAR(one["fits"][0]["a"].get<double>(), known_a(7.5), 1e-9);
+  EXPECT_TRUE(one["ln_fit"].is_null());
+  const std::string why = one["ln_fit_skipped"];
+  EXPECT_NE(why.find("3 or more PSR values, got 1 (fitted, not held out: PSR 7.5)"), std::string::npos) << why;
+  EXPECT_TRUE(one["validation"].empty());
+  EXPECT_NE(one["validation_skipped"].get<std::string>().find("ln(PSR) fit"), std::string::npos);
+  EXPECT_TRUE(one["e_vs_Cu_m"]["eq7_9"].contains("skipped"));
+  EXPECT_TRUE(one["e_vs_Cu_m"]["eq4"].contains("spearman"));
+  // No PSR with an Eq. (7) fit: nothing to write.
+  tamp::RunTable none;
+  none.rows = {synthetic_run(2, 0.3), synthetic_run(2, 0.5), synthetic_run(6, 0.3)};
+  const std::string e = fit_error([&] { tamp::fit_runs(none, {}); });
+  EXPECT_EQ(e.rfind("no PSR has an Eq. (7) fit; PSR 2 skipped: ", 0), 0u) << e;
+  EXPECT_NE(e.find("; PSR 6 skipped: "), std::string::npos) << e;
 
   tamp::RunTable t;
   t.rows = synthetic_runs({2.0, 3.0, 6.0, 7.5});
@@ -481,14 +495,55 @@ TEST(FitCli, BadInputIsOneLineAndWritesNothing) {
     EXPECT_FALSE(fs::exists(dir / "fit.md")) << args;
   };
   std::string csv = summary_csv(synthetic_runs({7.5}));
-  write_file(dir / "summary.csv", csv);
-  expect_error("fit " + dir.string(), "3 or more PSR values, got 1");
   csv.replace(csv.find(",void_ratio,"), 12, ",porosity,");
   write_file(dir / "summary.csv", csv);
   expect_error("fit " + dir.string(), "summary.csv: no column 'void_ratio'");
   write_file(dir / "summary.csv", summary_csv({synthetic_run(2, 0.3), synthetic_run(3, 0.3), synthetic_run(6, 0.3)}));
-  expect_error("fit " + dir.string(), "PSR 2 skipped: the Eq. (7) fit needs at least 3 points, got 1");
+  expect_error("fit " + dir.string(), "no PSR has an Eq. (7) fit; PSR 2 skipped: the Eq. (7) fit needs at least 3 points, got 1");
   expect_error("fit " + (dir / "nothing.h5").string() + " -o " + (dir / "fit.json").string(), "nothing.h5: no such file");
+}
+
+// A sweep of two PSR values: the per-PSR Eq. (7) fits are written (exit 0); fit.json, fit.md
+// and stderr say that the ln(PSR) fit and the validation could not be computed, and why.
+// tamp predict refuses the file, naming the reason; figures.py draws a and b without lines.
+TEST(FitCli, TwoPsrValuesWriteThePerPsrFitsAndSayWhatIsMissing) {
+  const fs::path dir = scratch() / "two_psr";
+  write_file(dir / "summary.csv", summary_csv(synthetic_runs({2.0, 3.0})));
+  const Result r = tamp_cli("fit " + dir.string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const json fit = json::parse(slurp(dir / "fit.json"));
+  ASSERT_EQ(fit["fits"].size(), 2u);
+  for (const json& f : fit["fits"]) {
+    EXPECT_NEAR(f["a"].get<double>(), known_a(f["psr"]), 1e-9);
+    EXPECT_NEAR(f["b"].get<double>(), known_b(f["psr"]), 1e-9);
+  }
+  const std::string ln_why =
+      "the ln(PSR) fit of Eqs. (8)-(9) needs Eq. (7) fits at 3 or more PSR values, got 2 "
+      "(fitted, not held out: PSR 2, 3)";
+  const std::string validation_why = "it predicts from the ln(PSR) fit of Eqs. (8)-(9), not computed";
+  EXPECT_TRUE(fit["ln_fit"].is_null());
+  EXPECT_EQ(fit["ln_fit_skipped"], ln_why);
+  EXPECT_EQ(fit["validation"], json::array());
+  EXPECT_EQ(fit["validation_skipped"], validation_why);
+  EXPECT_EQ(r.err, "tamp fit: ln_fit not computed: " + ln_why + "\ntamp fit: validation not computed: " +
+                       validation_why + "\n");
+  const std::string md = slurp(dir / "fit.md");
+  EXPECT_EQ(md, r.out);
+  char row[64];
+  std::snprintf(row, sizeof row, "| 3 | %.4g | %.4g |", known_a(3), known_b(3));
+  EXPECT_NE(md.find(row), std::string::npos) << md;
+  EXPECT_NE(md.find("Not computed: " + ln_why + "."), std::string::npos) << md;
+  EXPECT_NE(md.find("Not computed: " + validation_why + "."), std::string::npos) << md;
+
+  const Result p = tamp_cli("predict --fit " + (dir / "fit.json").string() + " --psr 4 --fc 0.4 --cn 5.5");
+  EXPECT_EQ(p.status, 1);
+  EXPECT_EQ(p.err, "tamp: " + (dir / "fit.json").string() + ": /ln_fit: not computed (" + ln_why +
+                       "); a prediction needs it\n");
+  const Result f = run("MPLBACKEND=Agg /usr/bin/python3", std::string(TAMP_SOURCE_DIR) + "/tools/figures.py " +
+                                                              dir.string() + " -o " + (dir / "figs").string());
+  ASSERT_EQ(f.status, 0) << f.err;
+  EXPECT_TRUE(fs::exists(dir / "figs" / "fig11_ab_vs_PSR.png"));
+  EXPECT_NE(f.err.find("no validated (held-out) PSR"), std::string::npos) << f.err;
 }
 
 // The output is checked before the runs are read and fitted: one line naming it and the OS reason.

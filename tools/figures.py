@@ -228,12 +228,14 @@ def fig11_ab(fit, outdir):
         ax.plot(psr[~held], y[~held], "o", color=color, label=f"{key} (fitted per PSR)")
         if held.any():
             ax.plot(psr[held], y[held], "s", mfc="none", color=color, label=f"{key}, held out")
+        if ln is None:  # too few PSR values for the ln fit: the per-PSR a and b alone
+            continue
         s, i, r2 = ln[key]["slope"], ln[key]["intercept"], ln[key]["r2"]
         ax.plot(x, s * np.log(x) + i, "-", color=color,
                 label=f"{key} = {s:.3g} ln(PSR) {'+' if i >= 0 else '-'} {abs(i):.3g}, $R^2$={r2:.3f}")
     ax.set_xlabel("PSR")
     ax.set_ylabel("a, b")
-    ax.set_title("Eqs. (8)-(9)")
+    ax.set_title("Eqs. (8)-(9)" if ln is not None else "a and b per PSR (no ln(PSR) fit)")
     ax.legend(fontsize=7)
     return save(fig, outdir, "fig11_ab_vs_PSR")
 
