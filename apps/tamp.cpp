@@ -114,8 +114,8 @@ int fit_main(const std::vector<std::string>& inputs, std::string out, const tamp
   // What could not be computed is said in both files, and here.
   for (const std::string part : {"ln_fit", "validation"})
     if (fit.contains(part + "_skipped"))
-      std::cerr << "tamp fit: " << part << " not computed: " << fit[part + "_skipped"].get<std::string>()
-                << std::endl;
+      std::cerr << "tamp fit: " << part << " not computed: "
+                << fit[part + "_skipped"].get<std::string>() << std::endl;
   std::cout << report;
   return 0;
 }

@@ -216,15 +216,17 @@ std::uint32_t lookup3(const unsigned char* k, std::size_t length) {
   };
   for (; length > 12; length -= 12, k += 12) {
     a += word(0, 4), b += word(4, 4), c += word(8, 4);
-    a -= c, a ^= rot(c, 4), c += b, b -= a, b ^= rot(a, 6), a += c, c -= b, c ^= rot(b, 8), b += a;
-    a -= c, a ^= rot(c, 16), c += b, b -= a, b ^= rot(a, 19), a += c, c -= b, c ^= rot(b, 4), b += a;
+    a -= c, a ^= rot(c, 4), c += b, b -= a, b ^= rot(a, 6), a += c;  // mix()
+    c -= b, c ^= rot(b, 8), b += a, a -= c, a ^= rot(c, 16), c += b;
+    b -= a, b ^= rot(a, 19), a += c, c -= b, c ^= rot(b, 4), b += a;
   }
   if (length == 0) return c;
   a += word(0, std::min<std::size_t>(length, 4));
   if (length > 4) b += word(4, std::min<std::size_t>(length - 4, 4));
   if (length > 8) c += word(8, length - 8);
-  c ^= b, c -= rot(b, 14), a ^= c, a -= rot(c, 11), b ^= a, b -= rot(a, 25), c ^= b, c -= rot(b, 16);
-  a ^= c, a -= rot(c, 4), b ^= a, b -= rot(a, 14), c ^= b, c -= rot(b, 24);
+  c ^= b, c -= rot(b, 14), a ^= c, a -= rot(c, 11), b ^= a, b -= rot(a, 25);  // final()
+  c ^= b, c -= rot(b, 16), a ^= c, a -= rot(c, 4), b ^= a, b -= rot(a, 14);
+  c ^= b, c -= rot(b, 24);
   return c;
 }
 
@@ -840,7 +842,7 @@ void write_file_atomically(const std::string& path, const std::string& bytes,
 }
 
 void check_can_write(const std::string& path) {
-  const fs::path dir = fs::path(path).parent_path().empty() ? fs::path(".") : fs::path(path).parent_path();
+  const fs::path parent = fs::path(path).parent_path(), dir = parent.empty() ? "." : parent;
   std::error_code ec;
   if (fs::is_directory(path, ec)) fail(path + ": is a directory");
   std::string probe = (dir / ".tamp-write-test-XXXXXX").string();

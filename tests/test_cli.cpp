@@ -135,12 +135,15 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Values(
         BadSyntax{"unknown_command", "frobnicate x.toml",
                   "unknown command 'frobnicate' (run, sweep, info, fit, predict, bench-scene)"},
-        BadSyntax{"no_command", "", "A subcommand is required"},
-        BadSyntax{"unknown_option", "run x.toml --frobnicate", "tamp run: "},
-        BadSyntax{"missing_argument", "run", "config is required"},
-        BadSyntax{"missing_value", "run x.toml -o", "-o"},
-        BadSyntax{"not_a_number", "sweep g.toml --jobs many", "many"},
-        BadSyntax{"excluded", "predict --psr 2 --fc 0.3 --cn 4 --fit f.json --printed", "excludes"}),
+        BadSyntax{"no_command", "", "tamp: A subcommand is required (tamp --help)"},
+        BadSyntax{"unknown_option", "run x.toml --frobnicate",
+                  "tamp run: The following argument was not expected: --frobnicate"},
+        BadSyntax{"missing_argument", "run", "tamp run: config is required"},
+        BadSyntax{"missing_value", "run x.toml -o", "tamp run: --output: 1 required TEXT missing"},
+        BadSyntax{"not_a_number", "sweep g.toml --jobs many",
+                  "tamp sweep: Could not convert: --jobs = many"},
+        BadSyntax{"excluded", "predict --psr 2 --fc 0.3 --cn 4 --fit f.json --printed",
+                  "tamp predict: --fit excludes --printed"}),
     [](const auto& info) { return std::string(info.param.name); });
 
 TEST(Cli, HelpAndVersionExitZero) {
