@@ -80,6 +80,10 @@ class SweepRecord {
   // scan(), then rewrites manifest.json, and summary.csv when every run is done; under the
   // directory lock, so that concurrent shards leave the newest state behind.
   void update();
+  // update() between runs: a manifest or summary that cannot be written is a warning on stderr
+  // (both are derived from the runs' files, and the next update rewrites them), so that the
+  // runs in flight go on; the sweep's last update() throws.
+  void refresh();
   // One line for a finished run: "NAME: done in 3.2 s (G0 = ...)" or "NAME: FAILED ...".
   std::string describe(std::size_t run) const;
   std::size_t n_done() const { return done_.size(); }
@@ -90,6 +94,7 @@ class SweepRecord {
 
  private:
   nlohmann::json failure(std::size_t run) const;  // the sidecar, or null
+  std::string summary_csv() const;                // of the done runs, varied keys first
   std::size_t n_with(const std::string& status_name) const;
   const SweepPlan& plan_;
   std::map<std::size_t, nlohmann::json> done_;  // run index -> result summary
@@ -119,6 +124,10 @@ bool child_ended(const ChildRun& child, int& wait_status);
 // Records the outcome: removes DIR/NAME.failed.json on success, writes it on failure or
 // interruption (exit 75). Returns true on success (exit 0 and a result that reads back).
 bool finish_run(const SweepPlan& plan, const ChildRun& child, int wait_status);
+
+// Creates DIR (plan.dir) and checks that files can be written in it, before any run starts;
+// throws "DIR: ..." naming the OS reason.
+void make_sweep_dir(const SweepPlan& plan);
 
 // Runs this shard's unfinished runs, options.jobs at a time; one status line per finished run
 // on stderr. Returns the number of runs of this shard that failed.

@@ -3,6 +3,7 @@
 // and 2 threads.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -10,6 +11,8 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "cli_util.hpp"
 
@@ -82,6 +85,79 @@ TEST(Cli, BadPackingLineNamesFileAndLine) {
   EXPECT_NE(r.err.find("bad_pack.txt:3"), std::string::npos) << r.err;
 }
 
+// An output path that cannot be written is refused before computing (DESIGN.md, "Errors"),
+// naming the path and the OS reason. The run is configs/default.toml, minutes of CPU time, under
+// a CPU limit of 5 s: checked only at the end, it would be killed (SIGXCPU) instead. A missing
+// folder and a folder under a regular file fail even for root; a read-only folder only without.
+TEST(Cli, UnwritableOutputRefusedBeforeComputing) {
+  const fs::path file = write("plain_file", "x");
+  std::vector<std::pair<fs::path, std::string>> cases = {
+      {scratch() / "missing_dir" / "out.h5", "No such file or directory"},
+      {file / "out.h5", "Not a directory"}};
+  const fs::path read_only = scratch() / "read_only";
+  if (::geteuid() != 0) {
+    fs::create_directories(read_only);
+    fs::permissions(read_only, fs::perms::owner_read | fs::perms::owner_exec);
+    cases.emplace_back(read_only / "out.h5", "Permission denied");
+  }
+  const std::string cfg = std::string(TAMP_SOURCE_DIR) + "/configs/default.toml";
+  for (const auto& [out, reason] : cases) {
+    Result r = run("run " + cfg + " -o " + out.string(), "ulimit -t 5; ");
+    EXPECT_EQ(r.status, 1) << out << ": " << r.err;
+    EXPECT_NE(r.err.find(out.string() + ": cannot create a file in " + out.parent_path().string() +
+                         ": " + reason),
+              std::string::npos)
+        << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_FALSE(fs::exists(out.parent_path() / "out.ckpt"));
+  }
+  if (fs::exists(read_only)) fs::permissions(read_only, fs::perms::owner_all);
+}
+
+// Command-line syntax exits 2 (DESIGN.md, "Errors"), with one line naming what is wrong;
+// CLI11's own codes (106, 109, ...) and its "Run with --help" second line are not the contract.
+struct BadSyntax {
+  const char* name;
+  const char* args;
+  const char* expect;  // substring of the one-line message
+};
+class CliBadSyntax : public ::testing::TestWithParam<BadSyntax> {};
+TEST_P(CliBadSyntax, ExitTwoOneLine) {
+  const BadSyntax& c = GetParam();
+  Result r = run(c.args);
+  EXPECT_EQ(r.status, 2) << r.err;
+  EXPECT_NE(r.err.find(c.expect), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_EQ(r.out, "");
+}
+INSTANTIATE_TEST_SUITE_P(
+    Kinds, CliBadSyntax,
+    ::testing::Values(
+        BadSyntax{"unknown_command", "frobnicate x.toml",
+                  "unknown command 'frobnicate' (run, sweep, info, fit, predict, bench-scene)"},
+        BadSyntax{"no_command", "", "tamp: A subcommand is required (tamp --help)"},
+        BadSyntax{"unknown_option", "run x.toml --frobnicate",
+                  "tamp run: The following argument was not expected: --frobnicate"},
+        BadSyntax{"missing_argument", "run", "tamp run: config is required"},
+        BadSyntax{"missing_value", "run x.toml -o", "tamp run: --output: 1 required TEXT missing"},
+        BadSyntax{"not_a_number", "sweep g.toml --jobs many",
+                  "tamp sweep: Could not convert: --jobs = many"},
+        BadSyntax{"excluded", "predict --psr 2 --fc 0.3 --cn 4 --fit f.json --printed",
+                  "tamp predict: --fit excludes --printed"}),
+    [](const auto& info) { return std::string(info.param.name); });
+
+TEST(Cli, HelpAndVersionExitZero) {
+  Result r = run("--help");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("bench-scene"), std::string::npos) << r.out;
+  r = run("run --help");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("--resume"), std::string::npos) << r.out;
+  r = run("--version");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.out, "tamp " TAMP_VERSION " (git commit " TAMP_GIT_COMMIT ")\n");
+}
+
 // Regression: a small mixture against its stored result (tests/data/), stored by this build.
 // Same build and machine: the run is deterministic, so the numbers agree to rounding. Another
 // compiler or libm may change the last bits of the generated mixture, and the packing process
@@ -121,6 +197,10 @@ TEST_P(CliRegression, StoredResultAndThreadIndependence) {
   ASSERT_EQ(info.status, 0) << info.err;
   auto ji = nlohmann::json::parse(info.out);
   EXPECT_EQ(ji["G0"].dump(), ja["G0"].dump());
+  // --version names the commit and version that the result file records.
+  Result v = run("--version");
+  EXPECT_NE(v.out.find(ji["git_commit"].get<std::string>()), std::string::npos) << v.out;
+  EXPECT_NE(v.out.find(ji["tamp_version"].get<std::string>()), std::string::npos) << v.out;
 }
 INSTANTIATE_TEST_SUITE_P(
     Mixtures, CliRegression,
