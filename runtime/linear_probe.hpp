@@ -105,7 +105,7 @@ class LinearProbeStage : public Stage {
   LinearProbeResult res_;
 };
 
-// The solver diagnostics as extra summary fields (`linear_*`, README "Summary fields").
+// The solver diagnostics as extra summary fields (`linear_*`, docs/manual.md "Summary fields").
 nlohmann::json linear_probe_summary(const LinearProbeResult& r);
 
 }  // namespace tamp
