@@ -1,9 +1,12 @@
 // The `tamp` command line: thin wrappers over the runtime. Every error is one line on stderr
 // and a non-zero exit.
+#include <omp.h>
+
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <iostream>
@@ -15,6 +18,7 @@
 #include "runtime/bench_scene.hpp"
 #include "runtime/config.hpp"
 #include "runtime/fit_report.hpp"
+#include "runtime/resources.hpp"
 #include "runtime/result_io.hpp"
 #include "runtime/run.hpp"
 #include "runtime/sweep.hpp"
@@ -174,7 +178,8 @@ int main(int argc, char** argv) {
   run->add_option("config", run_config, "TOML config file")->required();
   run->add_option("-o,--output", run_out, "result file (default: CONFIG's name with .h5)");
   run->add_option("--set", run_set, "override a config key: section.key=value (repeatable)");
-  run->add_option("--threads", run_opt.threads, "OpenMP threads (default: all cores)");
+  run->add_option("--threads", run_opt.threads,
+                  "OpenMP threads (default: the cores no other process is using)");
   run->add_flag("--resume", run_opt.resume,
                 "continue from OUT's checkpoint (OUT.ckpt) if there is one, else start afresh");
 
@@ -248,6 +253,16 @@ int main(int argc, char** argv) {
   try {
     if (*run) {
       if (run_opt.threads < 0) throw std::runtime_error("--threads must be >= 1");
+      if (run_opt.threads == 0 && !std::getenv("OMP_NUM_THREADS")) {
+        // Threads on a core another process uses wait at every barrier (3 a step): 1500
+        // spheres with one core busy ran 7.7x slower on 2 threads than on 1. Results do not
+        // depend on the thread count.
+        const int cores = omp_get_max_threads(), free = tamp::free_cores();
+        if (free < cores)
+          std::fprintf(stderr, "tamp: %d of %d cores busy: running on %d thread%s (--threads N "
+                       "sets the count)\n", cores - free, cores, free, free == 1 ? "" : "s");
+        run_opt.threads = free;
+      }
       tamp::Config cfg = tamp::load_config(run_config, run_set);
       if (run_out.empty()) {
         run_out = run_config;

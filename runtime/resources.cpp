@@ -1,9 +1,11 @@
 #include "runtime/resources.hpp"
 
+#include <sched.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cctype>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -13,6 +15,7 @@
 #include <map>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 
 #include "runtime/packing.hpp"
 
@@ -287,6 +290,62 @@ void check_run_memory(const Config& cfg, const MemoryLimit& limit) {
                    cfg.source.c_str(), bytes_text(m.scene + kFixedBytes + solve).c_str(),
                    bytes_text(limit.bytes).c_str(), limit.source.c_str());
   }
+}
+
+namespace {
+// Busy and total jiffies per CPU from the "cpuN" lines (iowait counts as idle: it holds no core).
+std::map<int, std::pair<double, double>> cpu_times(const std::string& stat) {
+  std::map<int, std::pair<double, double>> out;
+  std::istringstream lines(stat);
+  std::string line;
+  while (std::getline(lines, line)) {
+    if (line.size() < 4 || line.compare(0, 3, "cpu") != 0 || !std::isdigit(line[3])) continue;
+    std::istringstream in(line.substr(3));
+    int cpu = -1;
+    double v[8] = {};
+    in >> cpu;
+    for (double& x : v) in >> x;
+    if (!in || cpu < 0) continue;
+    double total = 0.0;
+    for (double x : v) total += x;
+    out[cpu] = {total - v[3] - v[4], total};
+  }
+  return out;
+}
+
+std::string read_text(const char* path) {
+  std::ifstream f(path);
+  std::ostringstream o;
+  o << f.rdbuf();
+  return o.str();
+}
+}  // namespace
+
+int free_cores_from(const std::string& stat0, const std::string& stat1,
+                    const std::vector<int>& allowed) {
+  const auto a = cpu_times(stat0), b = cpu_times(stat1);
+  double busy = 0.0;
+  for (const int cpu : allowed) {
+    const auto i = a.find(cpu), j = b.find(cpu);
+    if (i == a.end() || j == b.end()) continue;
+    const double dt = j->second.second - i->second.second;
+    if (dt > 0.0) busy += std::clamp((j->second.first - i->second.first) / dt, 0.0, 1.0);
+  }
+  const int n = std::max(static_cast<int>(allowed.size()), 1);
+  return std::clamp(n - static_cast<int>(std::lround(busy)), 1, n);
+}
+
+int free_cores(double sample_s) {
+  std::vector<int> allowed;
+  cpu_set_t set;
+  if (sched_getaffinity(0, sizeof set, &set) == 0) {
+    for (int c = 0; c < CPU_SETSIZE; ++c)
+      if (CPU_ISSET(c, &set)) allowed.push_back(c);
+  }
+  if (allowed.empty()) return 1;
+  const std::string a = read_text("/proc/stat");
+  std::this_thread::sleep_for(std::chrono::duration<double>(sample_s));
+  return free_cores_from(a, read_text("/proc/stat"), allowed);
 }
 
 }  // namespace tamp

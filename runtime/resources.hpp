@@ -72,4 +72,15 @@ void check_run_memory(const Config& cfg, const MemoryLimit& limit);
 void check_memory(const std::string& what, double need, const MemoryLimit& limit,
                   const std::string& remedy);
 
+// Cores this process can use that nothing else is using: the CPUs it may run on (`allowed`,
+// the numbers N of its affinity mask) less the cores' worth of time those CPUs spent busy
+// between two samples of /proc/stat (their "cpuN" lines), rounded, at least 1. A default
+// thread count from it keeps a run from waiting at every barrier for a thread that shares its
+// core with another process (docs/reliability.md, "A loaded machine"). Pure function of the
+// texts; a CPU without a line in both counts as idle.
+int free_cores_from(const std::string& stat0, const std::string& stat1,
+                    const std::vector<int>& allowed);
+// The same from /proc/stat sampled `sample_s` seconds apart and sched_getaffinity.
+int free_cores(double sample_s = 0.1);
+
 }  // namespace tamp

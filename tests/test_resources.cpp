@@ -210,3 +210,29 @@ TEST(MemoryRefusal, LinearProbeSolveAboveTheLimit) {
   o.memory_limit = 1e9;
   EXPECT_TRUE(std::isfinite(linear_probe(s, q, o).probe.G0));
 }
+
+// The default thread count: the allowed CPUs less the cores' worth of busy time those CPUs
+// had between two /proc/stat samples (iowait counts as idle), rounded, at least one.
+TEST(FreeCores, AllowedLessTheirBusyCores) {
+  // Per CPU: user nice system idle iowait irq softirq steal; 100 jiffies between samples.
+  const auto cpu = [](int n, int busy, int idle, int iowait) {
+    return "cpu" + std::to_string(n) + " " + std::to_string(500 + busy) + " 0 0 " +
+           std::to_string(500 + idle) + " " + std::to_string(iowait) + " 0 0 0 0 0\n";
+  };
+  const std::string t0 = "cpu  1000 0 0 1000 0 0 0 0 0 0\n" + cpu(0, 0, 0, 0) + cpu(1, 0, 0, 0) +
+                         cpu(2, 0, 0, 0) + cpu(3, 0, 0, 0) + "intr 1 2 3\n";
+  const auto later = [&](int b0, int b1, int w1) {
+    return "cpu  0 0 0 0 0 0 0 0 0 0\n" + cpu(0, b0, 100 - b0, 0) + cpu(1, b1, 100 - b1 - w1, w1) +
+           cpu(2, 100, 0, 0) + cpu(3, 100, 0, 0);
+  };
+  EXPECT_EQ(free_cores_from(t0, later(0, 0, 0), {0, 1}), 2);     // idle (2 and 3 are not ours)
+  EXPECT_EQ(free_cores_from(t0, later(100, 0, 0), {0, 1}), 1);   // one core busy
+  EXPECT_EQ(free_cores_from(t0, later(100, 100, 0), {0, 1}), 1); // both busy: still one
+  EXPECT_EQ(free_cores_from(t0, later(30, 10, 0), {0, 1}), 2);   // 0.4 cores: rounds to none
+  EXPECT_EQ(free_cores_from(t0, later(0, 0, 100), {0, 1}), 2);   // waiting on I/O holds no core
+  EXPECT_EQ(free_cores_from(t0, later(0, 0, 0), {0, 1, 2, 3}), 2);
+  EXPECT_EQ(free_cores_from("", later(100, 0, 0), {0, 1}), 2);   // unreadable: all free
+  EXPECT_EQ(free_cores_from(t0, t0, {0, 1}), 2);                  // no time passed
+  const int n = free_cores(0.02);
+  EXPECT_GE(n, 1);
+}
