@@ -64,7 +64,7 @@ struct PrepareConfig {
   double servo_gain = 0.5;            // dimensionless (PFC wall servo relaxation), > 0
   double max_wall_speed = 0.0;        // m/s, >= 0; 0 = automatic
   double skin = 0.0;                  // m, Verlet skin, >= 0; 0 = automatic
-  std::string method = "dynamic";     // "dynamic" | "fire"
+  std::string method = "fire";        // "fire" | "dynamic"
   long check_interval = 100;          // steps between convergence checks, >= 1
   bool operator==(const PrepareConfig&) const = default;
 };

@@ -234,11 +234,11 @@ TEST(StateIO, CheckpointKeysAreValidatedAndDifferencesNamed) {
   EXPECT_EQ(a.output.checkpoint_steps, 0);
   EXPECT_TRUE(tamp::differing_keys(a, a).empty());
   const tamp::Config b = tamp::parse_config(
-      "[sample]\nseed = 7\n[prepare]\nmethod = \"fire\"\n[output]\ncheckpoint_steps = 10\n",
+      "[sample]\nseed = 7\n[prepare]\nmethod = \"dynamic\"\n[output]\ncheckpoint_steps = 10\n",
       "b.toml");
   EXPECT_EQ(tamp::differing_keys(a, b),
             (std::vector<std::string>{"sample.seed (1 vs 7)",
-                                      "prepare.method (\"dynamic\" vs \"fire\")",
+                                      "prepare.method (\"fire\" vs \"dynamic\")",
                                       "output.checkpoint_steps (0 vs 10)"}));
 }
 
