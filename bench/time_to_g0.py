@@ -49,11 +49,15 @@ def run_one(tamp, root, variant, sets, psr, n, seed, threads):
         # A child of its own, so that its maxrss is the run's alone.
         pid = os.fork()
         if pid == 0:
-            fd = os.open(os.path.join(tmp, "stdout"), os.O_WRONLY | os.O_CREAT)
-            os.dup2(fd, 1)
-            err = os.open(os.path.join(tmp, "stderr"), os.O_WRONLY | os.O_CREAT)
-            os.dup2(err, 2)
-            os.execv(tamp, cmd)
+            try:
+                fd = os.open(os.path.join(tmp, "stdout"), os.O_WRONLY | os.O_CREAT)
+                os.dup2(fd, 1)
+                err = os.open(os.path.join(tmp, "stderr"), os.O_WRONLY | os.O_CREAT)
+                os.dup2(err, 2)
+                os.execv(tamp, cmd)
+            except OSError as e:
+                os.write(2, f"cannot run {tamp}: {e}\n".encode())
+            os._exit(127)
         _, status, usage = os.wait4(pid, 0)
         wall = time.monotonic() - t0
         if status != 0:
