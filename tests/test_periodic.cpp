@@ -305,3 +305,42 @@ TEST(PeriodicCell, RefusesCellTooSmallForThePairList) {
     EXPECT_EQ(m.find('\n'), std::string::npos) << m;
   }
 }
+
+// An FCC crystal (500 equal spheres, just apart) compressed to the target stress in the
+// periodic cell: all its contacts close at once and stiffen as the stress rises, which a servo
+// dividing by the tangent stiffness of each edge alone overcorrects into an oscillation
+// (stopped by the servo watch at step 1000). The damped servo and FIRE must reach the same
+// crystal: the same contacts and the same G0 from the linear probe.
+TEST(PeriodicServo, FccCrystalReachesTheTargetWithDynamicsAndFire) {
+  const std::filesystem::path dir = tamp::test::unique_temp_dir("tamp_fcc");
+  const std::string packing = (dir / "fcc500.txt").string();
+  {
+    const double r = 0.005, a = 2.0 * std::sqrt(2.0) * r * 1.0005;  // 0.05 % apart
+    const int n = 5;
+    std::FILE* f = std::fopen(packing.c_str(), "w");
+    ASSERT_NE(f, nullptr);
+    std::fprintf(f, "%d %.17g %.17g %.17g\n", 4 * n * n * n, n * a, n * a, n * a);
+    const double basis[4][3] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j)
+        for (int k = 0; k < n; ++k)
+          for (const auto& b : basis)
+            std::fprintf(f, "%.17g %.17g %.17g %.17g\n", (i + b[0] + 0.25) * a,
+                         (j + b[1] + 0.25) * a, (k + b[2] + 0.25) * a, r);
+    std::fclose(f);
+  }
+  nlohmann::json j[2];
+  const char* methods[2] = {"dynamic", "fire"};
+  for (int m = 0; m < 2; ++m) {
+    const Config cfg = load_config(
+        std::string(TAMP_SOURCE_DIR) + "/configs/ci/tiny.toml",
+        {"sample.packing=\"" + packing + "\"", "sample.boundary=\"periodic\"",
+         std::string("prepare.method=\"") + methods[m] + "\"", "probe.method=\"linear\""});
+    j[m] = run_protocol(cfg, "", 1);
+    for (const char* k : {"stress_xx", "stress_yy", "stress_zz"})
+      EXPECT_NEAR(j[m][k].get<double>() / 200e3, 1.0, 1e-3) << methods[m] << " " << k;
+    EXPECT_EQ(j[m]["Nc"].get<long>(), 6 * 500) << methods[m];  // 12 neighbours each
+  }
+  EXPECT_NEAR(j[0]["G0"].get<double>() / j[1]["G0"].get<double>(), 1.0, 1e-4);
+  std::filesystem::remove_all(dir);
+}
