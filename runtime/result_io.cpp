@@ -112,6 +112,11 @@ void check_lengths(const ResultData& r) {
   same_length("/particles/z", r.z.size(), "/particles/x", n);
   same_length("/particles/radius", r.radius.size(), "/particles/x", n);
   same_length("/particles/fraction", r.fraction.size(), "/particles/x", n);
+  if (!r.prepared_x.empty() || !r.prepared_y.empty() || !r.prepared_z.empty()) {
+    same_length("/prepared/x", r.prepared_x.size(), "/particles/x", n);
+    same_length("/prepared/y", r.prepared_y.size(), "/particles/x", n);
+    same_length("/prepared/z", r.prepared_z.size(), "/particles/x", n);
+  }
   const std::size_t nc = r.ci.size();
   same_length("/contacts/j", r.cj.size(), "/contacts/i", nc);
   same_length("/contacts/normal_force", r.normal_force.size(), "/contacts/i", nc);
@@ -164,6 +169,18 @@ void write_double_attribute(hid_t obj, const std::string& where, const std::stri
               H5Aclose);
   if (!attr.ok() || H5Awrite(attr.get(), H5T_NATIVE_DOUBLE, &value) < 0)
     fail("cannot write " + where + " attribute '" + name + "'");
+}
+
+void write_box_attributes(hid_t obj, const std::string& where, const StateBox& box) {
+  if (!box.stored) return;
+  const hsize_t dims[1] = {3};
+  for (const auto& [name, v] : {std::pair{"box_lo", &box.lo}, std::pair{"box_length", &box.length}}) {
+    Handle space(H5Screate_simple(1, dims, nullptr), H5Sclose);
+    Handle attr(H5Acreate2(obj, name, H5T_IEEE_F64LE, space.get(), H5P_DEFAULT, H5P_DEFAULT),
+                H5Aclose);
+    if (!attr.ok() || H5Awrite(attr.get(), H5T_NATIVE_DOUBLE, v->data()) < 0)
+      fail("cannot write " + where + " attribute '" + name + "'");
+  }
 }
 
 void write_string_attribute(hid_t obj, const std::string& where, const std::string& name,
@@ -266,12 +283,23 @@ std::string hdf5_image(const std::string& file_name, const ResultData& r) {
     for (const auto& [name, value] : r.strings)
       write_string_attribute(results.get(), "/results", name, value);
   }
-  make_group(f, "/particles");
+  {
+    Handle particles = make_group(f, "/particles");
+    write_box_attributes(particles.get(), "/particles", r.box);
+    if (!r.state.empty()) write_string_attribute(particles.get(), "/particles", "state", r.state);
+  }
   write_dataset(f, "/particles/x", r.x);
   write_dataset(f, "/particles/y", r.y);
   write_dataset(f, "/particles/z", r.z);
   write_dataset(f, "/particles/radius", r.radius);
   write_dataset(f, "/particles/fraction", r.fraction);
+  if (!r.prepared_x.empty()) {
+    Handle prepared = make_group(f, "/prepared");
+    write_box_attributes(prepared.get(), "/prepared", r.prepared_box);
+    write_dataset(f, "/prepared/x", r.prepared_x);
+    write_dataset(f, "/prepared/y", r.prepared_y);
+    write_dataset(f, "/prepared/z", r.prepared_z);
+  }
   make_group(f, "/contacts");
   write_dataset(f, "/contacts/i", r.ci);
   write_dataset(f, "/contacts/j", r.cj);
@@ -533,6 +561,29 @@ void read_results_attributes(hid_t results, ResultData& r) {
   }
 }
 
+// The optional attributes box_lo and box_length of a group (3 doubles each).
+StateBox read_box_attributes(hid_t obj, const std::string& where) {
+  StateBox box;
+  int found = 0;
+  for (const auto& [name, v] : {std::pair{"box_lo", &box.lo}, std::pair{"box_length", &box.length}}) {
+    const htri_t exists = H5Aexists(obj, name);
+    if (exists < 0) fail(kCorrupt + " (cannot look up " + where + " attribute '" + name + "')");
+    if (exists == 0) continue;
+    Handle attr(H5Aopen(obj, name, H5P_DEFAULT), H5Aclose);
+    if (!attr.ok()) fail(kCorrupt + " (cannot open " + where + " attribute '" + name + "')");
+    Handle space(H5Aget_space(attr.get()), H5Sclose);
+    Handle type(H5Aget_type(attr.get()), H5Tclose);
+    if (H5Sget_simple_extent_npoints(space.get()) != 3 || H5Tget_class(type.get()) != H5T_FLOAT)
+      fail(where + " attribute '" + name + "' must hold 3 numbers");
+    if (H5Aread(attr.get(), H5T_NATIVE_DOUBLE, v->data()) < 0)
+      fail(kCorrupt + " (cannot read " + where + " attribute '" + name + "')");
+    ++found;
+  }
+  if (found == 1) fail(where + " has only one of the attributes box_lo and box_length");
+  box.stored = found == 2;
+  return box;
+}
+
 // A 1-D dataset, or n x cols when cols > 1, returned row-major.
 template <class T>
 std::vector<T> read_dataset(hid_t file, const std::string& name, hsize_t cols = 1) {
@@ -784,12 +835,28 @@ ResultData read_hdf5(const std::string& path, bool with_arrays) {
   read_results_attributes(open_group(f, "/results").get(), r);
   if (!with_arrays) return r;
 
-  open_group(f, "/particles");
+  {
+    Handle particles = open_group(f, "/particles");
+    r.box = read_box_attributes(particles.get(), "/particles");
+    const htri_t has_state = H5Aexists(particles.get(), "state");
+    if (has_state < 0) fail(kCorrupt + " (cannot look up /particles attribute 'state')");
+    if (has_state > 0) {
+      Handle attr(H5Aopen(particles.get(), "state", H5P_DEFAULT), H5Aclose);
+      if (!attr.ok()) fail(kCorrupt + " (cannot open /particles attribute 'state')");
+      r.state = read_string(attr.get(), "/particles attribute 'state'");
+    }
+  }
   r.x = read_dataset<double>(f, "/particles/x");
   r.y = read_dataset<double>(f, "/particles/y");
   r.z = read_dataset<double>(f, "/particles/z");
   r.radius = read_dataset<double>(f, "/particles/radius");
   r.fraction = read_dataset<int32_t>(f, "/particles/fraction");
+  if (has_link(f, "/prepared")) {
+    r.prepared_box = read_box_attributes(open_group(f, "/prepared").get(), "/prepared");
+    r.prepared_x = read_dataset<double>(f, "/prepared/x");
+    r.prepared_y = read_dataset<double>(f, "/prepared/y");
+    r.prepared_z = read_dataset<double>(f, "/prepared/z");
+  }
   open_group(f, "/contacts");
   r.ci = read_dataset<int32_t>(f, "/contacts/i");
   r.cj = read_dataset<int32_t>(f, "/contacts/j");

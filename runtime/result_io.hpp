@@ -1,13 +1,17 @@
 // HDF5 result file (contract: DESIGN.md, "HDF5 result file"):
 //   root attributes   tamp_version, git_commit, config (strings)
 //   /results          scalar double attributes and string attributes (JSON-summary names, units)
-//   /particles        x, y, z, radius (m, double), fraction (int32: 0 coarse, 1 fines)
+//   /particles        x, y, z, radius (m, double), fraction (int32: 0 coarse, 1 fines);
+//                     attributes box_lo, box_length (3 doubles, m: the box of x, y, z) and
+//                     state ("prepared" or "probe_end")
+//   /prepared         optional: x, y, z (m) of the prepared state; attributes box_lo, box_length
 //   /contacts         i, j (int32), normal_force (N), tangential_force (N, n x 3)
 //   /history          one 1-D double dataset per column, all the same length
 //   /psd              optional 1-D double datasets (e.g. diameter, passing)
 //   /xdmf/polyvertex  int32 0..n-1: explicit Polyvertex connectivity, only for ParaView
 // Next to PATH, write_result puts PATH with extension .xdmf: an XDMF 3 file over /particles.
 #pragma once
+#include <array>
 #include <cstdint>
 #include <string>
 #include <utility>
@@ -15,12 +19,23 @@
 
 namespace tamp {
 
+// The box a stored state belongs to, per axis: a periodic cell's lo and edge length, or the
+// lower wall's position and the walls' gap. stored = false: not in the file (older files).
+struct StateBox {
+  bool stored = false;
+  std::array<double, 3> lo{}, length{};  // m
+};
+
 struct ResultData {
   std::string version, git_commit, config_text;  // root attributes tamp_version, git_commit, config
   std::vector<std::pair<std::string, double>> scalars;               // /results numeric attributes
   std::vector<std::pair<std::string, std::string>> strings;          // /results string attributes
   std::vector<double> x, y, z, radius;                               // /particles, user order
   std::vector<int32_t> fraction;                                     // 0 coarse, 1 fines
+  StateBox box;                                                      // of x, y, z
+  std::string state;  // /particles attribute: "prepared" or "probe_end"; empty: not written
+  std::vector<double> prepared_x, prepared_y, prepared_z;            // /prepared; empty: none
+  StateBox prepared_box;
   std::vector<int32_t> ci, cj;                                       // /contacts/i, /contacts/j
   std::vector<double> normal_force;                                  // one per contact
   std::vector<double> tangential_force;                              // 3 per contact, row-major

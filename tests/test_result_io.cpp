@@ -29,6 +29,12 @@ ResultData sample() {
   r.z = {2.1, 2.2, 2.3, 2.4};
   r.radius = {1e-3, 2e-3, 5e-4, 1.5e-3};
   r.fraction = {0, 0, 1, 0};
+  r.box = {true, {0.0, -1e-3, 2.0}, {0.5, 0.25, 0.125}};
+  r.state = "probe_end";
+  r.prepared_x = {0.15, 0.25, 0.35, 0.45};
+  r.prepared_y = {1.15, 1.25, 1.35, 1.45};
+  r.prepared_z = {2.15, 2.25, 2.35, 2.45};
+  r.prepared_box = {true, {0.0, -1e-3, 2.0}, {0.5, 0.25, 0.13}};
   r.ci = {0, 1};
   r.cj = {1, 3};
   r.normal_force = {10.5, 3.25};
@@ -94,6 +100,16 @@ TEST_F(ResultIo, RoundTripsEveryField) {
   EXPECT_EQ(r.z, w.z);
   EXPECT_EQ(r.radius, w.radius);
   EXPECT_EQ(r.fraction, w.fraction);
+  EXPECT_TRUE(r.box.stored);
+  EXPECT_EQ(r.box.lo, w.box.lo);
+  EXPECT_EQ(r.box.length, w.box.length);
+  EXPECT_EQ(r.state, w.state);
+  EXPECT_EQ(r.prepared_x, w.prepared_x);
+  EXPECT_EQ(r.prepared_y, w.prepared_y);
+  EXPECT_EQ(r.prepared_z, w.prepared_z);
+  EXPECT_TRUE(r.prepared_box.stored);
+  EXPECT_EQ(r.prepared_box.lo, w.prepared_box.lo);
+  EXPECT_EQ(r.prepared_box.length, w.prepared_box.length);
   EXPECT_EQ(r.ci, w.ci);
   EXPECT_EQ(r.cj, w.cj);
   EXPECT_EQ(r.normal_force, w.normal_force);
@@ -135,6 +151,9 @@ TEST_F(ResultIo, EmptyArraysRoundTrip) {
   EXPECT_TRUE(r.tangential_force.empty());
   EXPECT_EQ(r.history, w.history);
   EXPECT_TRUE(r.psd.empty());
+  EXPECT_FALSE(r.box.stored);  // none given, none written, none read
+  EXPECT_TRUE(r.state.empty());
+  EXPECT_TRUE(r.prepared_x.empty());
 
   // No contacts still gives a (0, 3) tangential_force, so readers can rely on the shape.
   const hid_t f = H5Fopen(file("empty.h5").c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
