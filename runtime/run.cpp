@@ -282,8 +282,26 @@ void record_final(const Config& cfg, const Scene& s, const PsdStats& psd, nlohma
   j["threads"] = omp_get_max_threads();
 }
 
+// The box of the scene's current state: per axis the periodic cell's lo and edge, or the
+// lower wall and the walls' gap (the summary's box_l* of the prepared state, to the bit).
+StateBox state_box(const Scene& s) {
+  StateBox b;
+  b.stored = true;
+  b.length = s.box_lengths();
+  for (int a = 0; a < 3; ++a)
+    b.lo[a] = s.domain.periodic[a] ? s.domain.lo[a] : s.walls.position[2 * a];
+  return b;
+}
+
+// The prepared state in the user's order, kept for /prepared.
+struct PreparedState {
+  std::vector<double> x, y, z;
+  StateBox box;
+};
+
 ResultData result_data(const Config& cfg, const Scene& s, const History& hist,
-                       const PsdStats& psd, const nlohmann::json& j) {
+                       const PsdStats& psd, const nlohmann::json& j,
+                       const PreparedState& prepared) {
   ResultData out;
   out.version = TAMP_VERSION;
   out.git_commit = TAMP_GIT_COMMIT;
@@ -302,6 +320,12 @@ ResultData result_data(const Config& cfg, const Scene& s, const History& hist,
   out.z = in_user_order(s, s.ps.z);
   out.radius = in_user_order(s, s.ps.radius);
   out.fraction = in_user_order(s, s.ps.fraction);
+  out.box = state_box(s);
+  out.state = cfg.probe.method == "linear" ? "prepared" : "probe_end";
+  out.prepared_x = prepared.x;
+  out.prepared_y = prepared.y;
+  out.prepared_z = prepared.z;
+  out.prepared_box = prepared.box;
   for (std::int64_t p = 0; p < s.list.size(); ++p) {
     if (s.state.fn[p] <= 0.0) continue;
     const std::int32_t i = s.list.pair_i[p], jj = s.list.pair_j[p];
@@ -325,6 +349,7 @@ struct RunState {
   Scene scene;
   History history;
   nlohmann::json summary;  // the result fields known so far
+  PreparedState prepared;  // once the preparation is done
   std::uint64_t stage = 0; // index of the stage in progress
   double wall_s = 0.0;     // s, wall time of the earlier sessions of a resumed run
   double cpu_s = 0.0;      // s, CPU time (all threads) of the earlier sessions
@@ -344,6 +369,15 @@ void run_state_io(StateIO& a, std::string& config_text, RunState& r,
   a("wall_s", r.wall_s);
   if (a.saving() || a.has("cpu_s")) a("cpu_s", r.cpu_s);
   r.scene.io(a);
+  // Absent from checkpoints written before /prepared existed: the result then has none.
+  if (a.saving() || a.has("prepared.x")) {
+    a("prepared.x", r.prepared.x);
+    a("prepared.y", r.prepared.y);
+    a("prepared.z", r.prepared.z);
+    a("prepared.box_lo", r.prepared.box.lo);
+    a("prepared.box_length", r.prepared.box.length);
+    r.prepared.box.stored = !r.prepared.x.empty();
+  }
   for (std::size_t c = 0; c < r.history.names.size(); ++c)
     a("history." + r.history.names[c], r.history.columns[c]);
   for (Stage* st : stages) {
@@ -507,7 +541,16 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
       set_inertia(s, 1.0);
       update_time_step(s, cfg.prepare.time_step_safety, cfg.prepare.confining_stress);
     }
-    if (&stage == &compress || &stage == &fire) record_prepared(s, r.summary);
+    if (&stage == &compress || &stage == &fire) {
+      // A stage's last step moved the particles (and the walls or the cell) after computing
+      // the forces its convergence test read: measure the state that is kept, stored and
+      // probed, at fresh forces. (The probes start from these positions too.)
+      s.update_lists();
+      s.compute_forces();
+      record_prepared(s, r.summary);
+      r.prepared = {in_user_order(s, s.ps.x), in_user_order(s, s.ps.y), in_user_order(s, s.ps.z),
+                    state_box(s)};
+    }
     if (&stage == &probe) record_probe(probe.result(), r.summary);
     if (&stage == &linear) {
       record_probe(linear.result().probe, r.summary);
@@ -528,7 +571,7 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
   j["cpu_s"] = r.cpu_s + session_cpu_s();
   if (!out_path.empty()) {
     try {
-      write_result(out_path, result_data(cfg, s, r.history, psd, j));
+      write_result(out_path, result_data(cfg, s, r.history, psd, j, r.prepared));
     } catch (const std::runtime_error& e) {
       // Keep what was computed (a full disk may have room for the checkpoint once the partial
       // result is gone): then --resume only writes the result.
