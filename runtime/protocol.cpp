@@ -234,6 +234,16 @@ double max_stress_error(const Scene& s, double target, const std::array<bool, 6>
     if (which[w]) e = std::max(e, std::fabs(sig[w] - target) / target);
   return e;
 }
+
+// Whether both equilibrium criteria hold at the current positions. A stage's convergence test
+// reads the forces its last step computed before moving the particles (and the walls or the
+// cell), so a pass is confirmed at fresh forces before the stage reports equilibrium.
+bool criteria_hold_now(Scene& s, const PrepareSettings& p, const std::array<bool, 6>& which) {
+  s.update_lists();
+  s.compute_forces();
+  return unbalanced_ratio(s) < p.unbalanced_ratio &&
+         max_stress_error(s, p.confining_stress, which) < p.stress_tolerance;
+}
 }  // namespace
 
 void run_stage(Stage& stage, Scene& s, History& h, Progress& pr,
@@ -358,7 +368,8 @@ bool CompressStage::step(Scene& s, History& h, Progress& pr) {
     if (watch_.oscillating())
       throw std::runtime_error(servo_oscillation_message(watch_, s, p_.servo_gain));
     pr.update("compress", s.step_count, ub, se, convergence_fraction(ub, p_.unbalanced_ratio));
-    if (ub < p_.unbalanced_ratio && se < p_.stress_tolerance) {
+    if (ub < p_.unbalanced_ratio && se < p_.stress_tolerance &&
+        criteria_hold_now(s, p_, servo_.active)) {
       for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
       s.domain.rate = {};
       return true;
@@ -546,7 +557,8 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
     if (below > 0.0 && !s.stiffness_masses && ub < below) set_inertia(s, 1.0, true);
     const double se = max_stress_error(s, p_.confining_stress, {true, true, true, true, true, true});
     pr.update("fire", s.step_count, ub, se, convergence_fraction(ub, p_.unbalanced_ratio));
-    if (ub < p_.unbalanced_ratio && se < p_.stress_tolerance) {
+    if (ub < p_.unbalanced_ratio && se < p_.stress_tolerance &&
+        criteria_hold_now(s, p_, {true, true, true, true, true, true})) {
       s.zero_velocities();
       for (int w = 0; w < 6; ++w) s.walls.velocity[w] = 0.0;
       s.domain.rate = {};

@@ -152,6 +152,13 @@ TEST_P(ResultState, FileReproducesTheSummary) {
   expect_rel((p.contact_stress[0][0] + p.contact_stress[1][1] + p.contact_stress[2][2]) / 3.0,
              scalar(r, "contact_mean_stress"), 1e-9, "contact_mean_stress");
   EXPECT_EQ(p.nc, static_cast<long>(scalar(r, "Nc")));
+  // The state the file holds meets the criteria the preparation reported, recomputed here.
+  EXPECT_LT(p.unbalanced, run_cfg.prepare.unbalanced_ratio);
+  for (int a = 0; a < 3; ++a) {
+    const double sigma = periodic ? p.contact_stress[a][a] : p.wall_stress[a];
+    EXPECT_LT(std::fabs(sigma / run_cfg.prepare.confining_stress - 1.0),
+              run_cfg.prepare.stress_tolerance) << names[a];
+  }
   const char* edges[3] = {"box_lx", "box_ly", "box_lz"};
   for (int a = 0; a < 3; ++a) EXPECT_EQ(box.length[a], scalar(r, edges[a])) << edges[a];
 
