@@ -542,11 +542,8 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
       update_time_step(s, cfg.prepare.time_step_safety, cfg.prepare.confining_stress);
     }
     if (&stage == &compress || &stage == &fire) {
-      // A stage's last step moved the particles (and the walls or the cell) after computing
-      // the forces its convergence test read: measure the state that is kept, stored and
-      // probed, at fresh forces. (The probes start from these positions too.)
-      s.update_lists();
-      s.compute_forces();
+      // The stage ended with forces computed for its final positions (criteria_hold_now):
+      // the state measured here is the one kept, stored and probed.
       record_prepared(s, r.summary);
       r.prepared = {in_user_order(s, s.ps.x), in_user_order(s, s.ps.y), in_user_order(s, s.ps.z),
                     state_box(s)};
