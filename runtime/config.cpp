@@ -40,6 +40,7 @@ struct Key {
   Field (*field)(Config&);
   Limits limits = {};
   std::vector<std::string_view> choices = {};  // allowed strings; empty: any string
+  std::string_view word = {};  // integer keys: a string accepted instead, stored as 0
 };
 
 // Names the member once, so the TOML key cannot drift from it.
@@ -58,11 +59,14 @@ const std::vector<Key>& schema() {
       {TAMP_KEY(sample, psr), at_least(1)},
       {TAMP_KEY(sample, coarse_diameter), above(0)},
       {TAMP_KEY(sample, size_range), above(0)},
-      {TAMP_KEY(sample, particles), closed(2, 5e7)},
+      {TAMP_KEY(sample, particles), closed(2, 5e7), {}, "rev"},
       {TAMP_KEY(sample, seed), at_least(0)},
       {TAMP_KEY(sample, boundary), {}, {"walls", "periodic"}},
       {TAMP_KEY(sample, packing)},
       {TAMP_KEY(sample, initial_solid_fraction), open_interval(0, 0.74)},
+      {TAMP_KEY(sample, rev_box_dmax), above(0)},
+      {TAMP_KEY(sample, rev_box_d50), above(0)},
+      {TAMP_KEY(sample, rev_solid_fraction), open_interval(0, 1)},
       {TAMP_KEY(prepare, confining_stress), above(0)},
       {TAMP_KEY(prepare, local_damping), {0, 1, false, true}},
       {TAMP_KEY(prepare, unbalanced_ratio), above(0)},
@@ -171,7 +175,9 @@ std::string toml_literal(const std::string& s) {
 }
 
 std::string field_literal(const Key& key, Config& c) {
-  return std::visit([](auto* field) { return toml_literal(*field); }, key.field(c));
+  const Field f = key.field(c);
+  if (!key.word.empty() && *std::get<long*>(f) == 0) return toml_literal(std::string(key.word));
+  return std::visit([](auto* field) { return toml_literal(*field); }, f);
 }
 
 std::string type_name(const toml::value& v) {
@@ -221,7 +227,12 @@ std::string read(const Key& k, const toml::value& v, double& out) {
 
 std::string read(const Key& k, const toml::value& v, long& out) {
   if (v.is_floating() && !std::isfinite(v.as_floating())) return "must be finite";
-  if (!v.is_integer()) return "expected an integer, got " + type_name(v);
+  if (!k.word.empty() && v.is_string() && v.as_string().str == k.word) {
+    out = 0;
+    return "";
+  }
+  const std::string alternative = k.word.empty() ? "" : " or " + toml_literal(std::string(k.word));
+  if (!v.is_integer()) return "expected an integer" + alternative + ", got " + type_name(v);
   const auto x = v.as_integer();
   if (!contains(k.limits, static_cast<double>(x)))
     return "must be " + describe(k.limits, true) + ", got " + std::to_string(x);

@@ -27,18 +27,26 @@ struct MaterialConfig {
   bool operator==(const MaterialConfig&) const = default;
 };
 
+inline constexpr long kRevParticles = 0;  // sample.particles = "rev"
+
 struct SampleConfig {
   double fines_content = 0.30;                    // mass fraction, [0, 1]
   double psr = 7.5;                               // coarse / fines mean diameter, >= 1
   double coarse_diameter = 0.015;                 // m, > 0
   std::array<double, 2> size_range = {0.6667, 1.3333};  // x mean diameter, 0 < lo <= hi
-  long particles = 20000;                         // [2, 5e7]
+  // [2, 5e7], or kRevParticles (TOML "rev"): the count rev_particles (runtime/mixture.hpp)
+  // gives for a prepared box meeting rev_box_dmax and rev_box_d50 at rev_solid_fraction.
+  long particles = 20000;
   long seed = 1;                                  // >= 0
   std::string boundary = "walls";                 // "walls" | "periodic"
   // Optional packing file to start from. A relative path in a config file is resolved against
   // that file's directory; one given with --set is taken as is (relative to the working dir).
   std::string packing = "";
   double initial_solid_fraction = 0.35;  // of the generated cloud, in (0, 0.74)
+  // Representative sample: the prepared box's shortest edge over the largest diameter and over
+  // d50 (the run warns below them; "rev" sizes the sample to meet them), and the solid fraction
+  // assumed for the prepared sample when sizing it, in (0, 1).
+  double rev_box_dmax = 5.8, rev_box_d50 = 11.5, rev_solid_fraction = 0.75;
   bool operator==(const SampleConfig&) const = default;
 };
 

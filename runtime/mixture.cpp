@@ -15,8 +15,6 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kGapRatio = 1.2;            // neighbour diameter ratio that marks a gap
 constexpr double kPlateauTolerance = 0.005;  // 0.5 %-points of passing
-constexpr double kRevCoarse = 5.8;           // L / D, Evans & Frost
-constexpr double kRevD50 = 11.5;             // L / d50, Kuhn
 
 void validate(const MixtureSpec& s) {
   auto check = [](bool ok, const char* rule, double value) {
@@ -121,25 +119,90 @@ Mixture generate_mixture(const MixtureSpec& spec) {
     m.y[i] = rng.uniform(r, hi);
     m.z[i] = rng.uniform(r, hi);
   }
+  return m;
+}
 
-  // Sample-size (REV) check.
-  const double l = m.box_edge;
-  const double d_fraction = nc > 0 ? dc : df;
-  const char* fraction_name = nc > 0 ? "coarse" : "fines";
-  if (l < kRevCoarse * d_fraction)
-    m.warnings.push_back("box edge L = " + format_m(l) + " m is below 5.8 " + fraction_name +
-                         " diameters (5.8 x " + format_m(d_fraction) +
-                         " m = " + format_m(kRevCoarse * d_fraction) +
-                         " m): G0 may depend on the sample size");
-  std::vector<double> diameters(total);
-  for (std::size_t i = 0; i < total; ++i) diameters[i] = 2.0 * m.radius[i];
+long rev_particles(const MixtureSpec& spec, const RevCriteria& rev, double solid_fraction) {
+  MixtureSpec checked = spec;
+  checked.particles = 2;
+  validate(checked);
+  if (!(solid_fraction > 0.0 && solid_fraction < 1.0))
+    throw std::invalid_argument("mixture spec: the expected solid fraction must be in (0, 1) "
+                                "(got " + std::to_string(solid_fraction) + ")");
+  const double fc = spec.fines_content, lo = spec.size_lo, hi = spec.size_hi;
+  const double dc = spec.coarse_diameter, df = dc / spec.psr;
+  // Mass passing of one fraction, diameters uniform by number in [lo, hi] x mean: mass ~ d^3, so
+  // the passing mass grows as (u^4 - lo^4) / (hi^4 - lo^4) with u = d / mean.
+  const auto fraction_passing = [&](double d, double mean) {
+    const double u = d / mean;
+    if (u <= lo) return 0.0;
+    if (u >= hi) return 1.0;
+    return (std::pow(u, 4) - std::pow(lo, 4)) / (std::pow(hi, 4) - std::pow(lo, 4));
+  };
+  const auto passing = [&](double d) {
+    return fc * fraction_passing(d, df) + (1.0 - fc) * fraction_passing(d, dc);
+  };
+  // Bisection for the smallest d with passing(d) > 1/2.
+  double a = lo * df, b = hi * dc;
+  for (int k = 0; k < 200 && b - a > 1e-12 * b; ++k) {
+    const double mid = 0.5 * (a + b);
+    (passing(mid) > 0.5 ? b : a) = mid;
+  }
+  const double d50 = b;
+  const double d_max = hi * (fc < 1.0 ? dc : df);
+  const double edge = std::max(rev.box_dmax * d_max, rev.box_d50 * d50);
+  // Mean sphere volume of a fraction: pi/6 mean^3 <u^3>, <u^3> = (hi^4 - lo^4) / (4 (hi - lo)).
+  const double u3 = hi > lo ? (std::pow(hi, 4) - std::pow(lo, 4)) / (4.0 * (hi - lo)) : lo * lo * lo;
+  const double vc = std::numbers::pi / 6.0 * dc * dc * dc * u3, vf = vc / std::pow(spec.psr, 3);
+  const double solid = solid_fraction * edge * edge * edge;
+  const double n = (1.0 - fc) * solid / vc + fc * solid / vf;
+  if (!(n <= 5e7)) {
+    char text[160];
+    std::snprintf(text, sizeof text,
+                  "a representative sample of this mixture needs %.3g spheres, more than the "
+                  "5e7 tamp allows",
+                  n);
+    throw std::invalid_argument(text);
+  }
+  return std::max(2L, static_cast<long>(std::ceil(n)));
+}
+
+MixtureSpec mixture_spec(const SampleConfig& sc) {
+  MixtureSpec spec;
+  spec.fines_content = sc.fines_content;
+  spec.psr = sc.psr;
+  spec.coarse_diameter = sc.coarse_diameter;
+  spec.size_lo = sc.size_range[0];
+  spec.size_hi = sc.size_range[1];
+  spec.particles = sc.particles;
+  spec.seed = static_cast<std::uint64_t>(sc.seed);
+  spec.initial_solid_fraction = sc.initial_solid_fraction;
+  if (sc.particles == kRevParticles)
+    spec.particles = rev_particles(spec, {sc.rev_box_dmax, sc.rev_box_d50}, sc.rev_solid_fraction);
+  return spec;
+}
+
+SampleSize sample_size(const std::vector<double>& diameters, const std::array<double, 3>& box,
+                       const RevCriteria& rev) {
+  SampleSize out;
+  if (diameters.empty()) return out;
+  const double l = std::min({box[0], box[1], box[2]});
+  const double d_max = *std::max_element(diameters.begin(), diameters.end());
   const PsdStats psd = psd_stats(diameters);
   const double d50 = passing_diameter(psd.diameter, psd.passing, 0.5);
-  if (l < kRevD50 * d50)
-    m.warnings.push_back("box edge L = " + format_m(l) + " m is below 11.5 d50 (11.5 x " +
-                         format_m(d50) + " m = " + format_m(kRevD50 * d50) +
-                         " m): G0 may depend on the sample size");
-  return m;
+  out.box_over_dmax = l / d_max;
+  out.box_over_d50 = l / d50;
+  const auto check = [&](double ratio, double d, const char* name) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%g", ratio);
+    if (l < ratio * d)
+      out.warnings.push_back("box edge L = " + format_m(l) + " m is below " + buf + " " + name +
+                             " (" + buf + " x " + format_m(d) + " m = " + format_m(ratio * d) +
+                             " m): G0 may depend on the sample size");
+  };
+  check(rev.box_dmax, d_max, "d_max");
+  check(rev.box_d50, d50, "d50");
+  return out;
 }
 
 PsdStats psd_stats(const std::vector<double>& diameters) {

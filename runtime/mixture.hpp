@@ -6,9 +6,12 @@
 // Fines content FC is the fines' share of the solid MASS (one density for both fractions, so
 // mass ~ d^3).
 #pragma once
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
+
+#include "runtime/config.hpp"
 
 namespace tamp {
 
@@ -32,7 +35,6 @@ struct Mixture {
   double box_edge = 0;                  // cubic box [0, L]^3, m
   double achieved_fc = 0;               // fines' mass share of the sampled diameters
   long n_coarse = 0, n_fines = 0;
-  std::vector<std::string> warnings;  // e.g. the sample-size (REV) check below
 };
 
 // Deterministic in spec (incl. seed). The RNG (runtime/rng.hpp) draws, in this order:
@@ -44,12 +46,36 @@ struct Mixture {
 // misses the request by at most half the FC change of swapping one coarse for one fine particle.
 // Box: L = (solid volume / initial_solid_fraction)^(1/3); centres uniform in [r, L - r]^3 (large
 // overlaps allowed). Throws std::invalid_argument if the largest sphere does not fit (L < d_max).
-// REV check: a warning is pushed when L < 5.8 x D (D = Dc if coarse particles exist, else Df;
-// Evans & Frost) or L < 11.5 x d50 (Kuhn's size criterion; d50 of the mass-passing curve,
-// interpolated even across a gap), worded
-//   "box edge L = ... m is below 5.8 coarse diameters (...): G0 may depend on the sample size"
-// ("fines diameters" when no coarse particle is present).
 Mixture generate_mixture(const MixtureSpec& spec);
+
+// A representative sample: its box's shortest edge L at least box_dmax x the largest diameter
+// (Zhu, Nie, Gong et al. 2020, binary mixtures) and box_d50 x d50 (Gu et al. 2016).
+struct RevCriteria {
+  double box_dmax = 5.8, box_d50 = 11.5;
+};
+
+// The fewest spheres that fill a cube meeting `rev` at solid fraction `solid_fraction`, from
+// the spec's size distributions (continuous, by mass; spec.particles is not read): the edge is
+// max(box_dmax d_max, box_d50 d50), d_max = size_hi x Dc (Df when FC = 1), d50 where the mass
+// passing reaches one half (the coarse end of a gap that sits exactly at one half). Throws
+// std::invalid_argument for a solid fraction outside (0, 1), a count above 5e7 (the config's
+// limit) and the spec's own rules but the particle count.
+long rev_particles(const MixtureSpec& spec, const RevCriteria& rev, double solid_fraction);
+
+// The spec of a config's sample, sample.particles = "rev" resolved by rev_particles.
+MixtureSpec mixture_spec(const SampleConfig& sample);
+
+// How a box of edges `box` (m) measures against `rev` for spheres of these diameters (m): L is
+// the shortest edge, d_max the largest diameter, d50 interpolated on the mass-passing curve even
+// across a gap. One warning per criterion missed, worded
+//   "box edge L = ... m is below 5.8 d_max (5.8 x ... m = ... m): G0 may depend on the sample size"
+//   "box edge L = ... m is below 11.5 d50 (...): G0 may depend on the sample size".
+struct SampleSize {
+  double box_over_dmax = 0, box_over_d50 = 0;
+  std::vector<std::string> warnings;
+};
+SampleSize sample_size(const std::vector<double>& diameters, const std::array<double, 3>& box,
+                       const RevCriteria& rev);
 
 // Mass-passing curve and characteristic diameters of a set of spheres of one density.
 struct PsdStats {

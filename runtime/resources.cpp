@@ -17,6 +17,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "runtime/mixture.hpp"
 #include "runtime/packing.hpp"
 
 namespace tamp {
@@ -249,7 +250,7 @@ void check_memory(const std::string& what, double need, const MemoryLimit& limit
 void check_run_memory(const Config& cfg, const MemoryLimit& limit) {
   const SampleConfig& sc = cfg.sample;
   const bool checkpoints = cfg.output.checkpoint_interval > 0 || cfg.output.checkpoint_steps > 0;
-  std::int64_t n = sc.particles;
+  std::int64_t n = 0;
   double smallest = 0.0;  // m; unknown for a packing until it is read
   std::string what, remedy;
   if (!sc.packing.empty()) {
@@ -265,8 +266,22 @@ void check_run_memory(const Config& cfg, const MemoryLimit& limit) {
     remedy = "use a smaller packing";
   } else {
     smallest = sc.size_range[0] * sc.coarse_diameter / (sc.fines_content > 0 ? sc.psr : 1.0);
-    what = cfg.source + ": sample.particles = " + std::to_string(n);
-    remedy = "lower sample.particles";
+    try {
+      n = mixture_spec(sc).particles;
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error(cfg.source + ": sample: " + e.what());
+    }
+    if (sc.particles == kRevParticles) {
+      char text[160];
+      std::snprintf(text, sizeof text, " (N = %lld for a box of %g d_max and %g d50)",
+                    static_cast<long long>(n), sc.rev_box_dmax, sc.rev_box_d50);
+      what = cfg.source + ": sample.particles = \"rev\"" + text;
+      remedy = "give sample.particles a count that fits (the run then warns that the box is "
+               "below the criteria)";
+    } else {
+      what = cfg.source + ": sample.particles = " + std::to_string(n);
+      remedy = "lower sample.particles";
+    }
   }
   const double skin = cfg.prepare.skin > 0 ? cfg.prepare.skin : kAutomaticSkin * smallest;
   const double pairs = pair_list_density(n, smallest, skin);

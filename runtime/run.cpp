@@ -30,7 +30,6 @@ struct Built {
   bool generated = true;
   double achieved_fc = 0.0;
   long n_coarse = 0, n_fines = 0;
-  std::vector<std::string> warnings;
 };
 
 void set_material(Scene& s, const MaterialConfig& m) {
@@ -73,17 +72,10 @@ Built build_scene(const Config& cfg) {
     b.achieved_fc = mf / mt;
     b.generated = false;
   } else {
-    MixtureSpec spec;
-    spec.fines_content = sc.fines_content;
-    spec.psr = sc.psr;
-    spec.coarse_diameter = sc.coarse_diameter;
-    spec.size_lo = sc.size_range[0];
-    spec.size_hi = sc.size_range[1];
-    spec.particles = sc.particles;
-    spec.seed = static_cast<std::uint64_t>(sc.seed);
-    spec.initial_solid_fraction = sc.initial_solid_fraction;
     Mixture m;
+    MixtureSpec spec;
     try {
+      spec = mixture_spec(sc);
       m = generate_mixture(spec);
     } catch (const std::invalid_argument& e) {
       throw std::runtime_error(cfg.source + ": sample: " + e.what());
@@ -93,7 +85,7 @@ Built build_scene(const Config& cfg) {
     if (std::fabs(m.achieved_fc - sc.fines_content) > 0.1) {
       std::ostringstream msg;
       msg << cfg.source << ": sample.fines_content = " << sc.fines_content
-          << " cannot be reached with sample.particles = " << sc.particles
+          << " cannot be reached with sample.particles = " << spec.particles
           << " at sample.psr = " << sc.psr << " (the closest is " << m.achieved_fc
           << "); raise sample.particles or lower sample.psr";
       throw std::runtime_error(msg.str());
@@ -103,7 +95,6 @@ Built build_scene(const Config& cfg) {
     b.achieved_fc = m.achieved_fc;
     b.n_coarse = m.n_coarse;
     b.n_fines = m.n_fines;
-    b.warnings = m.warnings;
   }
   Scene& s = b.scene;
   set_material(s, cfg.material);
@@ -198,11 +189,10 @@ void record_generation(const Built& b, nlohmann::json& j) {
   j["fines_content"] = b.achieved_fc;
   j["n_coarse"] = b.n_coarse;
   j["n_fines"] = b.n_fines;
-  j["warnings"] = b.warnings;
 }
 
 // Measurements of the prepared sample, taken before the probe.
-void record_prepared(const Scene& s, nlohmann::json& j) {
+void record_prepared(const Scene& s, const SampleConfig& sc, nlohmann::json& j) {
   const ContactCounts cc = contact_counts(s);
   const SampleState st = sample_state(s);
   j["void_ratio"] = st.void_ratio;
@@ -231,6 +221,12 @@ void record_prepared(const Scene& s, nlohmann::json& j) {
   j["box_lx"] = box[0];
   j["box_ly"] = box[1];
   j["box_lz"] = box[2];
+  std::vector<double> d(static_cast<std::size_t>(s.ps.n));
+  for (std::int64_t i = 0; i < s.ps.n; ++i) d[i] = 2.0 * s.ps.radius[i];
+  const SampleSize size = sample_size(d, box, {sc.rev_box_dmax, sc.rev_box_d50});
+  j["box_over_dmax"] = size.box_over_dmax;
+  j["box_over_d50"] = size.box_over_d50;
+  j["warnings"] = size.warnings;
   j["contact_mean_stress"] =
       (st.contact_stress[0][0] + st.contact_stress[1][1] + st.contact_stress[2][2]) / 3.0;
   j["unbalanced_ratio"] = st.unbalanced_ratio;
@@ -544,7 +540,7 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
     if (&stage == &compress || &stage == &fire) {
       // The stage ended with forces computed for its final positions (criteria_hold_now):
       // the state measured here is the one kept, stored and probed.
-      record_prepared(s, r.summary);
+      record_prepared(s, cfg.sample, r.summary);
       r.prepared = {in_user_order(s, s.ps.x), in_user_order(s, s.ps.y), in_user_order(s, s.ps.z),
                     state_box(s)};
     }

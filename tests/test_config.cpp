@@ -93,6 +93,9 @@ seed = 7
 boundary = "periodic"
 packing = "/data/pack.txt"
 initial_solid_fraction = 0.4
+rev_box_dmax = 6
+rev_box_d50 = 12.0
+rev_solid_fraction = 0.7
 
 [prepare]
 confining_stress = 100e3
@@ -140,6 +143,9 @@ TEST(Config, EveryKeyParses) {
   EXPECT_EQ(c.sample.boundary, "periodic");
   EXPECT_EQ(c.sample.packing, "/data/pack.txt");
   EXPECT_EQ(c.sample.initial_solid_fraction, 0.4);
+  EXPECT_EQ(c.sample.rev_box_dmax, 6.0);
+  EXPECT_EQ(c.sample.rev_box_d50, 12.0);
+  EXPECT_EQ(c.sample.rev_solid_fraction, 0.7);
   EXPECT_EQ(c.prepare.confining_stress, 100e3);
   EXPECT_EQ(c.prepare.local_damping, 0.5);
   EXPECT_EQ(c.prepare.unbalanced_ratio, 1e-4);
@@ -175,9 +181,9 @@ TEST(Config, UnknownKeysAndSections) {
 
 TEST(Config, WrongTypes) {
   expect_message(parse_error("[sample]\nparticles = \"many\"\n"),
-                 {"bad.toml: sample.particles: expected an integer, got string"});
+                 {"bad.toml: sample.particles: expected an integer or \"rev\", got string"});
   expect_message(parse_error("[sample]\nparticles = 2e4\n"),
-                 {"bad.toml: sample.particles: expected an integer, got float"});
+                 {"bad.toml: sample.particles: expected an integer or \"rev\", got float"});
   expect_message(parse_error("[material]\ndensity = \"heavy\"\n"),
                  {"bad.toml: material.density: expected a number, got string"});
   expect_message(parse_error("[probe]\nsliding = 1\n"),
@@ -190,6 +196,22 @@ TEST(Config, WrongTypes) {
                  {"bad.toml: sample.size_range: expected an array of 2 numbers", "of 3"});
   expect_message(parse_error("[sample]\nsize_range = [0.5, \"x\"]\n"),
                  {"bad.toml: sample.size_range: entry 2: expected a number, got string"});
+}
+
+TEST(Config, ParticlesRevReadsAndWritesBack) {
+  const Config c = parse_config("[sample]\nparticles = \"rev\"\nrev_box_dmax = 7\n", "rev.toml");
+  EXPECT_EQ(c.sample.particles, kRevParticles);
+  EXPECT_EQ(c.sample.rev_box_dmax, 7.0);
+  EXPECT_NE(c.text.find("particles = \"rev\"\n"), std::string::npos) << c.text;
+  EXPECT_EQ(parse_config(c.text, "<string>").sample, c.sample);
+  EXPECT_EQ(parse_config("", "<string>", {"sample.particles=rev"}).sample.particles, kRevParticles);
+  // Only the word, and not the number it is stored as.
+  expect_message(parse_error("[sample]\nparticles = \"REV\"\n"),
+                 {"bad.toml: sample.particles: expected an integer or \"rev\", got string"});
+  expect_message(parse_error("[sample]\nparticles = 0\n"),
+                 {"bad.toml: sample.particles: must be in [2, 50000000], got 0"});
+  expect_message(parse_error("[sample]\nrev_solid_fraction = 1\n"),
+                 {"bad.toml: sample.rev_solid_fraction: must be in (0, 1), got 1"});
 }
 
 TEST(Config, IntegersAcceptedForDoubles) {
@@ -377,7 +399,7 @@ TEST(Config, BadOverrides) {
   expect_message(set("sample=3"), {"--set sample=3: expected section.key"});
   expect_message(set("sample.psr=abc"), {"--set sample.psr=abc: expected a number, got string"});
   expect_message(set("sample.particles=1e4"),
-                 {"--set sample.particles=1e4: expected an integer, got float"});
+                 {"--set sample.particles=1e4: expected an integer or \"rev\", got float"});
   expect_message(set("sample.psr=nan"), {"--set sample.psr=nan: must be finite"});
   expect_message(set("sample.boundary=box"), {"--set sample.boundary=box: must be"});
   // A bad override is reported as the override, not as the file.
@@ -509,7 +531,7 @@ TEST_F(ConfigFiles, SweepGridErrors) {
   expect_message(grid_error(base + "[grid]\n\"sample.psr\" = [2.0, 0.5]\n"),
                  {"grid.toml: grid.sample.psr: must be >= 1, got 0.5"});
   expect_message(grid_error(base + "[set]\n\"sample.particles\" = \"many\"\n"),
-                 {"grid.toml: set.sample.particles: expected an integer, got string"});
+                 {"grid.toml: set.sample.particles: expected an integer or \"rev\", got string"});
   expect_message(grid_error(base + "[set]\n\"sample.psr\" = 2\n[grid]\n\"sample.psr\" = [3]\n"),
                  {"grid.toml: grid.sample.psr: also in [set]"});
   expect_message(grid_error("[grid]\n\"sample.psr\" = [3]\n"), {"grid.toml: base: missing"});

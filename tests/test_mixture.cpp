@@ -235,24 +235,74 @@ TEST(Mixture, CentresInsideBoxAndFractionMeansMatch) {
 }
 
 TEST(Mixture, SampleSizeWarnings) {
-  MixtureSpec small;
-  small.fines_content = 0.0;
-  small.particles = 100;  // L = (100 x pi/6 x 1.11 Dc^3 / 0.35)^(1/3) ~ 5.5 Dc < 5.8 Dc
-  const Mixture a = generate_mixture(small);
-  ASSERT_FALSE(a.warnings.empty());
-  EXPECT_NE(a.warnings.front().find("below 5.8 coarse diameters"), std::string::npos)
-      << a.warnings.front();
-  EXPECT_NE(a.warnings.front().find("G0 may depend on the sample size"), std::string::npos);
+  // Monodisperse 10 mm spheres: d_max = d50 = 0.01 m.
+  const std::vector<double> d(50, 0.01);
+  const RevCriteria rev;
+  const SampleSize small = sample_size(d, {0.057, 0.2, 0.2}, rev);  // shortest edge 5.7 d_max
+  EXPECT_NEAR(small.box_over_dmax, 5.7, 1e-12);
+  EXPECT_NEAR(small.box_over_d50, 5.7, 1e-12);
+  ASSERT_EQ(small.warnings.size(), 2u);
+  EXPECT_NE(small.warnings[0].find("box edge L = 0.057 m is below 5.8 d_max (5.8 x 0.01 m = 0.058 m)"),
+            std::string::npos) << small.warnings[0];
+  EXPECT_NE(small.warnings[0].find("G0 may depend on the sample size"), std::string::npos);
+  EXPECT_NE(small.warnings[1].find("is below 11.5 d50"), std::string::npos) << small.warnings[1];
+  EXPECT_TRUE(sample_size(d, {0.116, 0.116, 0.116}, rev).warnings.empty());
+  // Criteria from the config: a stricter d_max ratio alone.
+  const SampleSize strict = sample_size(d, {0.116, 0.116, 0.116}, {12.0, 11.5});
+  ASSERT_EQ(strict.warnings.size(), 1u);
+  EXPECT_NE(strict.warnings[0].find("below 12 d_max"), std::string::npos) << strict.warnings[0];
 
-  MixtureSpec fines_only;  // 20000 fines: L ~ 32 Df, above both criteria
-  fines_only.fines_content = 1.0;
-  const Mixture b = generate_mixture(fines_only);
-  EXPECT_TRUE(b.warnings.empty()) << b.warnings.front();
-
-  MixtureSpec paper;  // FC 0.3, PSR 7.5, 20000: L ~ 6.4 Dc but d50 is a coarse size
-  const Mixture c = generate_mixture(paper);
+  // The paper's FC 0.3, PSR 7.5: d50 is a coarse size, so the d50 criterion binds.
+  MixtureSpec paper;
+  const Mixture m = generate_mixture(paper);
+  std::vector<double> dm;
+  for (double r : m.radius) dm.push_back(2.0 * r);
+  const double dmax = *std::max_element(dm.begin(), dm.end());
+  const SampleSize c = sample_size(dm, {7.0 * dmax, 7.0 * dmax, 7.0 * dmax}, rev);
   ASSERT_EQ(c.warnings.size(), 1u);
-  EXPECT_NE(c.warnings.front().find("below 11.5 d50"), std::string::npos) << c.warnings.front();
+  EXPECT_NE(c.warnings[0].find("below 11.5 d50"), std::string::npos) << c.warnings[0];
+}
+
+TEST(Mixture, RevParticlesClosedForm) {
+  // One size (lo = hi = 1), no fines: d_max = d50 = Dc, the edge is 11.5 Dc, and
+  // N = 0.75 x 11.5^3 / (pi / 6) = 2178.5...
+  MixtureSpec mono;
+  mono.fines_content = 0.0;
+  mono.size_lo = mono.size_hi = 1.0;
+  EXPECT_EQ(rev_particles(mono, {}, 0.75), 2179);
+  // d_max binding: 20 d_max with d50 kept at 11.5: 0.5 x 20^3 / (pi / 6) = 7639.4...
+  EXPECT_EQ(rev_particles(mono, {20.0, 11.5}, 0.5), 7640);
+  EXPECT_THROW(rev_particles(mono, {}, 1.0), std::invalid_argument);
+  EXPECT_THROW(rev_particles(mono, {1e6, 11.5}, 0.75), std::invalid_argument);  // > 5e7
+}
+
+// The count rev_particles gives, drawn by generate_mixture and packed at the assumed solid
+// fraction, fills a box that meets the binding criterion (measured on the drawn spheres, d50
+// from their mass-passing curve) to within the sampling noise, and 10 % fewer spheres miss it.
+TEST(Mixture, RevParticlesMeetTheCriteriaOnTheDrawnSample) {
+  const RevCriteria rev;
+  const double phi = 0.75;
+  for (const auto& [fc, psr] : std::vector<std::pair<double, double>>{
+           {0.0, 2.0}, {0.3, 3.0}, {0.5, 2.0}, {0.7, 4.45}, {1.0, 6.0}}) {
+    MixtureSpec spec;
+    spec.fines_content = fc;
+    spec.psr = psr;
+    const long n = rev_particles(spec, rev, phi);
+    const auto margin = [&](long count) {
+      spec.particles = count;
+      const Mixture m = generate_mixture(spec);
+      std::vector<double> d;
+      double solid = 0.0;
+      for (double r : m.radius) d.push_back(2.0 * r), solid += 4.0 / 3.0 * M_PI * r * r * r;
+      const double l = std::cbrt(solid / phi);
+      const SampleSize s = sample_size(d, {l, l, l}, rev);
+      return std::min(s.box_over_dmax / rev.box_dmax, s.box_over_d50 / rev.box_d50);
+    };
+    const double at_n = margin(n);
+    EXPECT_GT(at_n, 0.985) << "FC " << fc << " PSR " << psr << " N " << n;
+    EXPECT_LT(at_n, 1.03) << "FC " << fc << " PSR " << psr << " N " << n;
+    EXPECT_LT(margin(static_cast<long>(0.9 * n)), 1.0) << "FC " << fc << " PSR " << psr;
+  }
 }
 
 TEST(Mixture, InvalidSpecsThrow) {

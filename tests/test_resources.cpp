@@ -116,6 +116,18 @@ TEST(MemoryRefusal, TooManyParticles) {
   expect_refusal(m, cfg, out, {"sample.particles = 50000000 needs about ", "this machine allows"});
 }
 
+TEST(MemoryRefusal, RevSampleNamesItsCount) {
+  // PSR 9, FC 30 %: a box of 11.5 d50 at solid fraction 0.75 holds 444 303 spheres.
+  const fs::path cfg = write_scratch(
+      "rev.toml", "[sample]\nparticles = \"rev\"\npsr = 9.0\nfines_content = 0.3\n");
+  const fs::path out = scratch() / "rev.h5";
+  const auto r = run_tamp("run " + cfg.string() + " -o " + out.string(), "TAMP_MEMORY_LIMIT=100M ");
+  expect_refusal(r, cfg, out,
+                 {"sample.particles = \"rev\" (N = 444303 for a box of 5.8 d_max and 11.5 d50) "
+                  "needs about ",
+                  "(TAMP_MEMORY_LIMIT=100M); give sample.particles a count that fits"});
+}
+
 TEST(MemoryRefusal, PackingHeaderCheckedBeforeItsLinesAreRead) {
   // The header promises 4e7 spheres and the file holds two: refused on the promise, before the
   // lines are read (reading them would end in "found 2 particle lines").

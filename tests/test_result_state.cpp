@@ -162,6 +162,35 @@ TEST_P(ResultState, FileReproducesTheSummary) {
   const char* edges[3] = {"box_lx", "box_ly", "box_lz"};
   for (int a = 0; a < 3; ++a) EXPECT_EQ(box.length[a], scalar(r, edges[a])) << edges[a];
 
+  // The sample-size fields from the prepared box and the radii: the shortest edge over the
+  // largest diameter, and over d50 (linear in the inclusive mass-passing curve), one warning per
+  // criterion missed (tiny.toml's 400 spheres miss at least the d50 one).
+  std::vector<double> d;
+  for (double rad : r.radius) d.push_back(2.0 * rad);
+  std::sort(d.begin(), d.end());
+  std::vector<double> passing;
+  double mass = 0.0, total = 0.0;
+  for (double di : d) total += di * di * di;
+  for (double di : d) passing.push_back((mass += di * di * di) / total);
+  const std::size_t k = std::lower_bound(passing.begin(), passing.end(), 0.5) - passing.begin();
+  const double d50 = k == 0 ? d[0]
+                            : d[k - 1] + (0.5 - passing[k - 1]) / (passing[k] - passing[k - 1]) *
+                                             (d[k] - d[k - 1]);
+  const double edge = std::min({box.length[0], box.length[1], box.length[2]});
+  expect_rel(edge / d.back(), scalar(r, "box_over_dmax"), 1e-12, "box_over_dmax");
+  expect_rel(edge / d50, scalar(r, "box_over_d50"), 1e-12, "box_over_d50");
+  std::string warnings;
+  for (const auto& [key, text] : r.strings)
+    if (key == "warnings") warnings = text;
+  std::size_t count = 0;
+  for (auto at = warnings.find("G0 may depend on the sample size"); at != std::string::npos;
+       at = warnings.find("G0 may depend on the sample size", at + 1))
+    ++count;
+  EXPECT_EQ(count, static_cast<std::size_t>(edge < run_cfg.sample.rev_box_dmax * d.back()) +
+                       static_cast<std::size_t>(edge < run_cfg.sample.rev_box_d50 * d50))
+      << warnings;
+  EXPECT_GE(count, 1u) << warnings;
+
   if (linear) {
     // /particles is the prepared state itself, and /contacts its contacts.
     EXPECT_TRUE(r.x == r.prepared_x && r.y == r.prepared_y && r.z == r.prepared_z)
