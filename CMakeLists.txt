@@ -135,6 +135,10 @@ if(TAMP_TESTS)
                    ${CMAKE_SOURCE_DIR}/tests/data/include_twice.txt)
   set_tests_properties(Sources.IncludeCheckFindsRepeats PROPERTIES
                        PASS_REGULAR_EXPRESSION "include_twice.txt:6: \"scratch_dir.hpp\" included again")
+  # A second code on tamp's packings (docs/verification.md): LAMMPS (Debian's lammps, in
+  # tools/debian-packages.txt) against a 400-sphere periodic sample's stress and G0.
+  add_test(NAME LammpsCheck.TinyPeriodicPacking
+           COMMAND bash ${CMAKE_SOURCE_DIR}/tools/lammps_check_ci.sh $<TARGET_FILE:tamp>)
   include(GoogleTest)
   # Tests run side by side under ctest -j: one OpenMP thread each unless a test asks for more.
   # (One variable only: gtest_discover_tests passes a list's further items on as property
