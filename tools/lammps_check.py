@@ -6,8 +6,9 @@ a periodic tamp result,
       recomputation here from the stored positions, and
   (b) the response to the probe's deformation of the cell (the linear probe's d_eps1..3,
       imposed affinely, the particles relaxed with damped dynamics), as G0 = d_sigma_zz /
-      (2 gamma), against tamp's G0 of every result given (linear and dynamic probes of the same
-      prepared sample).
+      (2 gamma), at the probe's gamma and at 1/10 and 1/100 of it: the secant at gamma against
+      tamp's dynamic probe (a secant at its gamma), the tangent extrapolated from the two small
+      strains against tamp's linear probe (the tangent).
 The law mapping (docs/verification.md): LAMMPS's E = 2 G (1 + nu) makes its hertz/material
 and mindlin stiffnesses tamp's (PFC's) exactly, so nothing is scaled afterwards.
 
@@ -33,12 +34,6 @@ import tomllib
 import h5py
 import numpy as np
 from scipy.spatial import cKDTree
-
-# A relaxed response: the probe's force imbalance relative to the mean contact force, and its
-# last stretch changing d_sigma_zz by less than this fraction (both checked every chunk).
-RESPONSE_UNBALANCED = 1.0e-7
-RESPONSE_SETTLED = 1.0e-4
-
 
 def fail(msg, status=1):
     print(f"lammps_check: {msg}", file=sys.stderr)
@@ -89,6 +84,7 @@ def read_result(path):
 def contacts(x, r, lo, L):
     """Overlapping pairs (i, j) by the minimum image, branch l = x_j - x_i and overlap."""
     u = np.mod(x - lo, L)
+    u = np.where(u >= L, u - L, u)  # mod can round up to L itself
     tree = cKDTree(u, boxsize=L)
     pairs = tree.query_pairs(2.0 * r.max(), output_type="ndarray")
     i, j = pairs[:, 0], pairs[:, 1]
@@ -126,7 +122,7 @@ def lammps_input(E, nu, dt, skin, strain, mean_force, chunk, max_chunks, damp_ti
     """One LAMMPS run: the stress at step 0, then (max_chunks > 0) the cell strained by
     `strain` (extension positive, about the box centre) in one step with the particles given
     the affine velocities, so the tangential springs see the affine motion, then damped
-    dynamics until the unbalanced ratio is below RESPONSE_UNBALANCED."""
+    dynamics until the unbalanced ratio is below ub_target."""
     ex, ey, ez = strain
     s = f"""units si
 atom_style sphere
@@ -229,6 +225,8 @@ def main(argv):
     E = 2.0 * G * (1.0 + nu)  # LAMMPS's E / (2 (1 - nu^2)) is then tamp's E* = G / (1 - nu)
     x, r, lo, L, res = base["x"], base["r"], base["lo"], base["L"], base["res"]
     sigma_py, mean_fn, n_contacts = hertz_stress(x, r, lo, L, G, nu)
+    if n_contacts == 0:
+        fail(f"{base['path']}: the prepared state has no contact")
     sigma_tamp = np.array([res[f"stress_{a}{a}"] for a in "xyz"], dtype=float)
     pressure = float(np.trace(sigma_py)) / 3.0
 
@@ -277,36 +275,41 @@ def main(argv):
     print(f"(a) stress, max |difference| / p: LAMMPS vs tamp {out['stress_lammps_vs_tamp']:.2e}, "
           f"LAMMPS vs recomputed {out['stress_lammps_vs_recomputed']:.2e} (tolerance {a.stress_tol:g})")
     if not a.skip_probe:
-        # G0 at the probe's strain, and at a tenth of it: the secant modulus is linear in the
-        # strain (Hertz: k ~ delta^(1/2)), so (10 G(g/10) - G(g)) / 9 is the tangent modulus.
-        g0 = {}
-        for name, k in (("G0_lammps", 1.0), ("G0_lammps_tenth", 0.1)):
+        # A secant modulus G(k gamma) at the probe's strain and at 1/10 and 1/100 of it. The
+        # secant departs from the tangent linearly in the strain (Hertz: k ~ delta^(1/2)), so
+        # (10 G(gamma / 100) - G(gamma / 10)) / 9 is the tangent to second order.
+        secant = {}
+        for k in (1.0, 0.1, 0.01):
             _, sigma, steps = lammps(k * strain, f"strained_{k:g}", max_chunks)
             d = sigma - sigma_ref
-            g0[name] = d[2, 2] / (2.0 * k * gamma)
-            out[name + "_lateral"] = [d[0, 0] / d[2, 2], d[1, 1] / d[2, 2]]
-            out[name + "_steps"] = steps
-        out.update(g0)
-        out["G0_lammps_tangent"] = (10.0 * g0["G0_lammps_tenth"] - g0["G0_lammps"]) / 9.0
-        out["steps_reference"] = steps_ref
-        out["unbalanced_target"] = ub_target
-        out["gamma"] = gamma
-        print(f"(b) G0 at gamma = {gamma:g} (the {probe['method']} probe's cell strain, relaxed to "
-              f"an unbalanced ratio of {ub_target:g}): LAMMPS {out['G0_lammps']:.7g} Pa "
-              f"(lateral d_sigma / d_sigma_zz {out['G0_lammps_lateral'][0]:.1e}, "
-              f"{out['G0_lammps_lateral'][1]:.1e}); at gamma / 10 {out['G0_lammps_tenth']:.7g} Pa; "
-              f"tangent {out['G0_lammps_tangent']:.7g} Pa")
+            secant[k] = {"G0": d[2, 2] / (2.0 * k * gamma), "steps": steps,
+                         "lateral": [d[0, 0] / d[2, 2], d[1, 1] / d[2, 2]]}
+        tangent = (10.0 * secant[0.01]["G0"] - secant[0.1]["G0"]) / 9.0
+        out.update({"gamma": gamma, "unbalanced_target": ub_target, "steps_reference": steps_ref,
+                    "G0_lammps": secant[1.0]["G0"], "G0_lammps_tangent": tangent,
+                    "secant": [{"strain_factor": k, **v} for k, v in secant.items()]})
+        print(f"(b) G0 from LAMMPS under the {probe['method']} probe's cell strain at gamma = "
+              f"{gamma:g} x k, relaxed to an unbalanced ratio of {ub_target:g}:")
+        for k, v in secant.items():
+            print(f"    k = {k:<4g} G0 {v['G0']:.7g} Pa (lateral d_sigma / d_sigma_zz "
+                  f"{v['lateral'][0]:+.1e}, {v['lateral'][1]:+.1e}; {v['steps']} steps)")
+        print(f"    tangent (10 G(0.01) - G(0.1)) / 9: {tangent:.7g} Pa")
+        # Like with like: the linear probe is the tangent, the dynamic probe a secant at gamma.
         out["tamp"] = []
         for o in runs:
             g = float(o["res"]["G0"])
-            rel = out["G0_lammps"] / g - 1.0
+            lmp_g = tangent if o["method"] == "linear" else secant[1.0]["G0"]
+            rel = lmp_g / g - 1.0
+            ok = ok and abs(rel) <= a.g0_tol
             out["tamp"].append({"path": o["path"], "method": o["method"], "G0": g,
                                 "G0_lammps_vs_tamp": rel,
-                                "G0_tangent_vs_tamp": out["G0_lammps_tangent"] / g - 1.0})
-            ok = ok and abs(rel) <= a.g0_tol
-            print(f"    tamp {o['method']:7s} G0 {g:.7g} Pa: LAMMPS {100 * rel:+.3f} %, "
-                  f"LAMMPS tangent {100 * (out['G0_lammps_tangent'] / g - 1):+.3f} % "
-                  f"(tolerance {100 * a.g0_tol:g} %)")
+                                "G0_lammps_secant_vs_tamp": secant[1.0]["G0"] / g - 1.0,
+                                "G0_lammps_tangent_vs_tamp": tangent / g - 1.0})
+            what = "tangent" if o["method"] == "linear" else "secant at gamma"
+            cross = out["tamp"][-1]["G0_lammps_secant_vs_tamp"]
+            print(f"    tamp {o['method']} G0 {g:.7g} Pa: LAMMPS {what} {100 * rel:+.3f} % "
+                  f"(tolerance {100 * a.g0_tol:g} %)"
+                  + (f"; LAMMPS secant at gamma {100 * cross:+.3f} %" if o["method"] == "linear" else ""))
     out["ok"] = bool(ok)
     print(json.dumps(out))
     if not a.work:
