@@ -35,6 +35,11 @@ import h5py
 import numpy as np
 from scipy.spatial import cKDTree
 
+# What the checks read from a result's summary.
+SUMMARY_KEYS = ("boundary", "stress_xx", "stress_yy", "stress_zz", "dt", "G0", "gamma", "d_eps1",
+                "d_eps2", "d_eps3")
+
+
 def fail(msg, status=1):
     print(f"lammps_check: {msg}", file=sys.stderr)
     sys.exit(status)
@@ -58,7 +63,11 @@ def read_result(path):
         if "results" not in f or "prepared" not in f or "particles" not in f:
             fail(f"{path}: no /results, /prepared or /particles group (not a tamp result with "
                  "its prepared state)")
-        res = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f["results"].attrs.items()}
+        res = {k: (v.decode() if isinstance(v, bytes) else v)
+               for k, v in f["results"].attrs.items()}
+        missing = [k for k in SUMMARY_KEYS if k not in res]
+        if missing:
+            fail(f"{path}: /results lacks {', '.join(missing)}")
         if res.get("boundary") != "periodic":
             fail(f"{path}: boundary is '{res.get('boundary')}', not 'periodic' (LAMMPS gets "
                  "the periodic cell only)")
@@ -227,10 +236,10 @@ def main(argv):
     sigma_py, mean_fn, n_contacts = hertz_stress(x, r, lo, L, G, nu)
     if n_contacts == 0:
         fail(f"{base['path']}: the prepared state has no contact")
-    sigma_tamp = np.array([res[f"stress_{a}{a}"] for a in "xyz"], dtype=float)
+    sigma_tamp = np.array([res[f"stress_{c}{c}"] for c in "xyz"], dtype=float)
     pressure = float(np.trace(sigma_py)) / 3.0
 
-    work = pathlib.Path(a.work) if a.work else pathlib.Path(tempfile.mkdtemp(prefix="lammps_check."))
+    work = pathlib.Path(a.work or tempfile.mkdtemp(prefix="lammps_check."))
     work.mkdir(parents=True, exist_ok=True)
     write_data(work / "packing.data", x, r, lo, L, rho)
     dt, skin = float(res["dt"]), 0.2 * r.min()  # tamp's probe time step; a small skin
@@ -258,6 +267,11 @@ def main(argv):
         if max_chunks and "TAMP_RELAXED" not in log:
             fail(f"LAMMPS did not relax to an unbalanced ratio of {ub_target:g} in "
                  f"{max_chunks * chunk} steps (log in {w})")
+        box = re.search(r"^TAMP_BOX (.*)$", log, re.M)
+        asked = L * (1.0 + np.asarray(e))
+        if box and not np.allclose([float(v) for v in box.group(1).split()], asked, rtol=1e-12,
+                                   atol=0.0):
+            fail(f"LAMMPS's strained cell {box.group(1)} is not the cell asked for (log in {w})")
         last = checks[-1] if checks else None
         return (stress_matrix([float(v) for v in m.group(1).split()]),
                 stress_matrix(last[2:8]) if last else None, int(last[0]) if last else 0)
@@ -268,12 +282,14 @@ def main(argv):
            "contacts": n_contacts, "E_lammps": E, "pressure": pressure,
            "stress_lammps": sigma_lmp.tolist(), "stress_recomputed": sigma_py.tolist(),
            "stress_tamp_diagonal": sigma_tamp.tolist(),
-           "stress_lammps_vs_tamp": float(np.max(np.abs(np.diag(sigma_lmp) - sigma_tamp))) / pressure,
+           "stress_lammps_vs_tamp":
+               float(np.max(np.abs(np.diag(sigma_lmp) - sigma_tamp))) / pressure,
            "stress_lammps_vs_recomputed": float(np.max(np.abs(sigma_lmp - sigma_py))) / pressure}
-    ok = out["stress_lammps_vs_tamp"] <= a.stress_tol and out["stress_lammps_vs_recomputed"] <= a.stress_tol
+    ok = max(out["stress_lammps_vs_tamp"], out["stress_lammps_vs_recomputed"]) <= a.stress_tol
     print(f"{len(r)} spheres, {n_contacts} contacts, p = {pressure:.6f} Pa; LAMMPS E = {E:.6g} Pa")
     print(f"(a) stress, max |difference| / p: LAMMPS vs tamp {out['stress_lammps_vs_tamp']:.2e}, "
-          f"LAMMPS vs recomputed {out['stress_lammps_vs_recomputed']:.2e} (tolerance {a.stress_tol:g})")
+          f"LAMMPS vs recomputed {out['stress_lammps_vs_recomputed']:.2e} "
+          f"(tolerance {a.stress_tol:g})")
     if not a.skip_probe:
         # A secant modulus G(k gamma) at the probe's strain and at 1/10 and 1/100 of it. The
         # secant departs from the tangent linearly in the strain (Hertz: k ~ delta^(1/2)), so
@@ -309,7 +325,8 @@ def main(argv):
             cross = out["tamp"][-1]["G0_lammps_secant_vs_tamp"]
             print(f"    tamp {o['method']} G0 {g:.7g} Pa: LAMMPS {what} {100 * rel:+.3f} % "
                   f"(tolerance {100 * a.g0_tol:g} %)"
-                  + (f"; LAMMPS secant at gamma {100 * cross:+.3f} %" if o["method"] == "linear" else ""))
+                  + (f"; LAMMPS secant at gamma {100 * cross:+.3f} %"
+                     if o["method"] == "linear" else ""))
     out["ok"] = bool(ok)
     print(json.dumps(out))
     if not a.work:
