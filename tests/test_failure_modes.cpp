@@ -1,8 +1,9 @@
 // Where methods fail (docs/methods.md, "Where methods fail"): each failure mode provoked on
 // purpose, and asserted to be detected and reported (an error or a flag in the result), never
 // a plausible wrong number: a time step above critical, a servo gain too high, FIRE started
-// with too large a step, a probe driven too fast, floating clusters and rattlers in the linear
-// probe, and float positions at the probe's strain (quantified).
+// with too large a step, a probe driven too fast, a probe flagged for its kinetic energy or for
+// its two stress measures apart, floating clusters and rattlers in the linear probe, and float
+// positions at the probe's strain (quantified).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -15,8 +16,10 @@
 #include <vector>
 
 #include "cli_util.hpp"
+#include "runtime/config.hpp"
 #include "runtime/linear_probe.hpp"
 #include "runtime/protocol.hpp"
+#include "runtime/run.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -196,6 +199,37 @@ TEST(FailureModes, ProbeTooFastIsFlagged) {
     ASSERT_EQ(info.status, 0) << info.err;
     EXPECT_EQ(nlohmann::json::parse(info.out)["probe_quasi_static"].get<double>(), 0.0);
   }
+}
+
+// The flag's other two criteria, each provoked alone on configs/ci/tiny.toml's sample at the
+// automatic rate (50 transits, so the duration criterion passes).
+// Kinetic energy: a periodic cell (no wall G0 to compare) prepared only to an unbalanced ratio
+// and stress error of 0.1 and probed without local damping; its out-of-balance forces set the
+// spheres moving (measured: kinetic / elastic energy 3e-3, G0 403 MPa against 286 MPa for the
+// sample prepared to tiny.toml's criteria).
+// Wall against contact G0: the walls' sample at a shear strain of 1e-7, where the prepared
+// state's residual imbalance (unbalanced ratio 9e-5) moves the stresses as much as the strain
+// does (measured: G0_contact 16 % above G0, kinetic / elastic energy 4e-9).
+TEST(FailureModes, ProbeQuasiStaticFlagsKineticEnergyAndStressMeasuresApart) {
+  const std::string tiny = std::string(TAMP_SOURCE_DIR) + "/configs/ci/tiny.toml";
+  const nlohmann::json moving = run_protocol(
+      load_config(tiny, {"sample.boundary=\"periodic\"", "prepare.unbalanced_ratio=0.1",
+                         "prepare.stress_tolerance=0.1", "prepare.local_damping=0"}),
+      "", 1);
+  EXPECT_GE(moving["probe_transit_times"].get<double>(), 20.0);
+  EXPECT_EQ(moving["G0"], moving["G0_contact"]);  // the cell's one stress measure
+  EXPECT_GT(moving["probe_max_kinetic_ratio"].get<double>(), 1e-4);
+  EXPECT_FALSE(moving["probe_quasi_static"].get<bool>());
+
+  const nlohmann::json small = run_protocol(load_config(tiny, {"probe.shear_strain=1e-7"}), "", 1);
+  EXPECT_GE(small["probe_transit_times"].get<double>(), 20.0);
+  EXPECT_LT(small["probe_max_kinetic_ratio"].get<double>(), 1e-4);
+  EXPECT_GT(std::fabs(small["G0_contact"].get<double>() / small["G0"].get<double>() - 1.0), 0.05);
+  EXPECT_FALSE(small["probe_quasi_static"].get<bool>());
+  std::printf("  kinetic / elastic energy %.1e (periodic, loose preparation, undamped probe); "
+              "G0_contact / G0 - 1 = %+.1f %% at strain 1e-7\n",
+              moving["probe_max_kinetic_ratio"].get<double>(),
+              100.0 * (small["G0_contact"].get<double>() / small["G0"].get<double>() - 1.0));
 }
 
 // A rattler-dominated mixture with a floating, overlapping triangle added in its largest void:
