@@ -2,8 +2,8 @@
 // purpose, and asserted to be detected and reported (an error or a flag in the result), never
 // a plausible wrong number: a time step above critical, a servo gain too high, FIRE started
 // with too large a step, a probe driven too fast, a probe flagged for its kinetic energy or for
-// its two stress measures apart, floating clusters and rattlers in the linear probe, and float
-// positions at the probe's strain (quantified).
+// its two stress measures apart, floating clusters, rattlers and collective instabilities in the
+// linear probe, and float positions at the probe's strain (quantified).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -230,6 +230,25 @@ TEST(FailureModes, ProbeQuasiStaticFlagsKineticEnergyAndStressMeasuresApart) {
               "G0_contact / G0 - 1 = %+.1f %% at strain 1e-7\n",
               moving["probe_max_kinetic_ratio"].get<double>(),
               100.0 * (small["G0_contact"].get<double>() / small["G0"].get<double>() - 1.0));
+}
+
+// A collective instability the linear probe refuses (docs/methods.md, "Linear-response G0",
+// step 5): tiny.toml's mixture at PSR 3 with 300 spheres, seed 11, prepared to an unbalanced
+// ratio of 1e-5 (found by trying seeds 1-20), has negative pivots of the stiffness matrix at
+// particles that hold under 1 % of the mean contact force, and removing them moves G0 by
+// 2.8e-3, above the limit 1e-3: one line, exit 1, no result.
+TEST(FailureModes, LinearProbeRefusesNegativePivotsThatMoveG0) {
+  const fs::path out = scratch() / "pivots.h5";
+  const auto r = run_tamp("run " + std::string(TAMP_SOURCE_DIR) + "/configs/ci/tiny.toml" +
+                          " --threads 1 -o " + out.string() +
+                          " --set probe.method=\\\"linear\\\" --set sample.psr=3.0"
+                          " --set sample.particles=300 --set sample.seed=11"
+                          " --set prepare.unbalanced_ratio=1e-5");
+  expect_stopped(r, out, {"not a stable equilibrium", "negative pivots",
+                          "changes G0 by ", "(limit 0.001)"});
+  const std::size_t at = r.err.find("changes G0 by ");
+  ASSERT_NE(at, std::string::npos);
+  EXPECT_GT(std::stod(r.err.substr(at + 14)), 1e-3) << r.err;
 }
 
 // A rattler-dominated mixture with a floating, overlapping triangle added in its largest void:

@@ -162,9 +162,8 @@ TEST(LinearProbe, AgreesWithDynamicProbeOnMixtureAtStrain1e6) {
 // `tamp run` with probe.method = "linear": the probe stage is the solve (no time steps) and
 // the summary carries its diagnostics. G0 within the 5 % tolerance of the dynamic regression
 // value of this sample (tests/test_cli.cpp; measured: 0.5 % below, the secant at 1e-5).
-// tiny.toml at seed 1, probed both ways: seed 3's sample (the regression scene's) has a
-// negative pivot that changes G0 by 0.2 %, which the guard rejects by design (tested below);
-// this test needs a sample that is a stable equilibrium.
+// tiny.toml at seed 1, probed both ways. A sample whose negative pivots move G0 by more than
+// 1e-3 is refused instead (FailureModes.LinearProbeRefusesNegativePivotsThatMoveG0).
 TEST(LinearProbe, RunProtocolWithMethodLinear) {
   const std::string path = std::string(TAMP_SOURCE_DIR) + "/configs/ci/tiny.toml";
   const Config cfg = load_config(path, {"probe.method=\"linear\"", "sample.seed=1"});
