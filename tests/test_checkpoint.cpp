@@ -1,7 +1,8 @@
 // Checkpoint, resume and crash safety (docs/reliability.md): a run stopped at a step boundary
 // in any stage and resumed gives bitwise the result of the uninterrupted run; SIGTERM writes a
-// checkpoint; SIGKILL at any moment leaves no result or a complete one, and a checkpoint that
-// loads and resumes to the same result; damaged files give one-line errors.
+// checkpoint and a second SIGINT kills at once, leaving the last checkpoint valid; SIGKILL at any
+// moment leaves no result or a complete one, and a checkpoint that loads and resumes to the same
+// result; damaged files give one-line errors.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/resource.h>
@@ -118,6 +119,7 @@ pid_t spawn(const std::vector<std::string>& args, const fs::path& dir, rlim_t fi
   for (std::string& a : all) argv.push_back(a.data());
   argv.push_back(nullptr);
   const std::string out = (dir / "stdout").string(), err = (dir / "stderr").string();
+  std::fflush(nullptr);  // else the child's freopen writes out the parent's buffered output
   const pid_t pid = ::fork();
   if (pid == 0) {
     if (!std::freopen(out.c_str(), "w", stdout) || !std::freopen(err.c_str(), "w", stderr)) ::_exit(126);
@@ -322,6 +324,58 @@ TEST(Resume, SigtermWritesCheckpointAndResumeGivesSameResult) {
   EXPECT_FALSE(fs::exists(ckpt));
   expect_same_result(tamp::read_result((dir / "ref.h5").string()), tamp::read_result(out.string()),
                      "SIGTERM and --resume");
+}
+
+namespace {
+
+// Whether a live process catches sig (/proc/PID/status, SigCgt); false once it has exited.
+// SA_RESETHAND drops the handler as the first signal is delivered.
+bool catches(pid_t pid, int sig) {
+  std::ifstream f("/proc/" + std::to_string(pid) + "/status");
+  bool caught = false, alive = true;
+  for (std::string line; std::getline(f, line);) {
+    if (line.rfind("State:", 0) == 0) alive = line.find("zombie") == std::string::npos;
+    if (line.rfind("SigCgt:", 0) == 0) caught = (std::stoull(line.substr(7), nullptr, 16) >> (sig - 1)) & 1;
+  }
+  return alive && caught;
+}
+
+}  // namespace
+
+// docs/reliability.md: "A second signal kills at once; the previous checkpoint is still valid."
+// The second SIGINT is sent once the first has been delivered (its handler gone), while the run
+// finishes its step and writes its checkpoint. A run that got there first exits 75, so that
+// race is tried up to 5 times; a run that handled the second signal like the first always would.
+TEST(Resume, SecondSigintKillsAtOnceAndTheCheckpointStaysValid) {
+  const fs::path dir = fresh_dir("sigint2");
+  const fs::path cfg = write_config(dir, "fire");
+  ASSERT_EQ(tamp_cli(run_args(cfg, dir / "ref.h5"), dir), 0) << slurp(dir / "stderr");
+  const fs::path out = dir / "int.h5", ckpt = tamp::checkpoint_path(out.string());
+  int status = 0, attempts = 0;
+  while (attempts < 5 && status != 128 + SIGINT) {
+    ++attempts;
+    fs::remove(ckpt);
+    const pid_t pid = spawn(run_args(cfg, out, {"--set", "output.checkpoint_steps=3000"}), dir);
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto waited = [&] { return std::chrono::steady_clock::now() - t0 > std::chrono::seconds(60); };
+    while (!fs::exists(ckpt) && !waited()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    ASSERT_TRUE(catches(pid, SIGINT));
+    ::kill(pid, SIGINT);
+    while (catches(pid, SIGINT) && !waited()) {
+    }
+    ::kill(pid, SIGINT);
+    status = wait_for(pid);
+    ASSERT_TRUE(status == 128 + SIGINT || status == 75) << status << ": " << slurp(dir / "stderr");
+  }
+  ASSERT_EQ(status, 128 + SIGINT) << "the second SIGINT did not kill the run";
+  std::printf("killed by the second SIGINT at attempt %d\n", attempts);
+  EXPECT_FALSE(fs::exists(out));
+  ASSERT_TRUE(fs::exists(ckpt));
+  EXPECT_NO_THROW(tamp::StateIO::load(ckpt.string()));
+  ASSERT_EQ(tamp_cli(run_args(cfg, out, {"--resume"}), dir), 0) << slurp(dir / "stderr");
+  EXPECT_NE(slurp(dir / "stderr").find("resuming"), std::string::npos);
+  expect_same_result(tamp::read_result((dir / "ref.h5").string()), tamp::read_result(out.string()),
+                     "second SIGINT and --resume");
 }
 
 TEST(Resume, RefusesCheckpointOfAnotherConfigAndStartsFreshWithoutOne) {
