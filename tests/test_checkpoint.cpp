@@ -1,6 +1,7 @@
 // Checkpoint, resume and crash safety (docs/reliability.md): a run stopped at a step boundary
 // in any stage and resumed gives bitwise the result of the uninterrupted run; SIGTERM writes a
-// checkpoint and a second SIGINT kills at once, leaving the last checkpoint valid; SIGKILL at any
+// checkpoint and a second SIGINT kills at once, leaving the last checkpoint valid; a checkpoint
+// of another commit is resumed with a warning and one of another format refused; SIGKILL at any
 // moment leaves no result or a complete one, and a checkpoint that loads and resumes to the same
 // result; damaged files give one-line errors.
 #include <gtest/gtest.h>
@@ -412,6 +413,74 @@ TEST(Resume, RefusesCheckpointOfAnotherConfigAndStartsFreshWithoutOne) {
   ASSERT_EQ(tamp_cli(run_args(config, out, {"--resume"}), dir), 0) << slurp(dir / "stderr");
   EXPECT_NE(slurp(dir / "stderr").find("starting from the beginning"), std::string::npos);
   EXPECT_TRUE(fs::exists(out));
+}
+
+namespace {
+
+// A checkpoint image with its trailing FNV-1a checksum (runtime/checkpoint.hpp) recomputed, as
+// a build that wrote these bytes would have written it.
+std::string resealed(std::string image) {
+  std::uint64_t h = 14695981039346656037ull;
+  for (std::size_t i = 0; i + 8 < image.size(); ++i) {
+    h ^= static_cast<unsigned char>(image[i]);
+    h *= 1099511628211ull;
+  }
+  std::memcpy(image.data() + image.size() - 8, &h, 8);
+  return image;
+}
+
+}  // namespace
+
+// docs/reliability.md: a checkpoint written by another tamp version or commit (here: its commit
+// record edited) is resumed with a warning, to the uninterrupted run's result (bitwise here,
+// since this build made both); one of another checkpoint format version is refused in one line,
+// and kept.
+TEST(Resume, CheckpointOfAnotherCommitOrFormat) {
+  const fs::path dir = fresh_dir("version");
+  const fs::path cfg = write_config(dir, "fire");
+  ASSERT_EQ(tamp_cli(run_args(cfg, dir / "ref.h5"), dir), 0) << slurp(dir / "stderr");
+  const fs::path out = dir / "v.h5";
+  const std::string ckpt = tamp::checkpoint_path(out.string());
+  tamp::RunOptions stop;
+  stop.threads = 1;
+  stop.stop_at_step = 1000;
+  EXPECT_THROW(tamp::run_protocol(tamp::load_config(cfg.string()), out.string(), stop),
+               tamp::RunInterrupted);
+  const std::string image = slurp(ckpt);
+  // The git_commit record: u32 name size, the name, u32 element size 1, u64 count, the text.
+  const std::string name = "git_commit";
+  const std::size_t at = image.find(name);
+  ASSERT_NE(at, std::string::npos);
+  std::uint32_t name_size = 0;
+  std::memcpy(&name_size, image.data() + at - 4, 4);
+  ASSERT_EQ(name_size, name.size());
+  std::uint64_t count = 0;
+  std::memcpy(&count, image.data() + at + name.size() + 4, 8);
+  ASSERT_GT(count, 0u);
+  std::string other = image;
+  const std::size_t text = at + name.size() + 12;
+  for (std::size_t k = 0; k < count; ++k) other[text + k] = other[text + k] == '0' ? '1' : '0';
+  const std::string commit = other.substr(text, count);
+  std::ofstream(ckpt, std::ios::binary) << resealed(other);
+  ASSERT_EQ(tamp_cli(run_args(cfg, out, {"--resume"}), dir), 0) << slurp(dir / "stderr");
+  const std::string err = slurp(dir / "stderr");
+  EXPECT_NE(err.find("warning: " + ckpt + " was written by tamp " TAMP_VERSION " (commit " +
+                     commit + ")"), std::string::npos) << err;
+  expect_same_result(tamp::read_result((dir / "ref.h5").string()), tamp::read_result(out.string()),
+                     "resumed from another commit's checkpoint");
+
+  fs::remove(out);
+  std::string format = image;
+  const std::uint32_t version = 2;  // after the 8-byte magic
+  std::memcpy(format.data() + 8, &version, 4);
+  std::ofstream(ckpt, std::ios::binary) << resealed(format);
+  EXPECT_EQ(tamp_cli(run_args(cfg, out, {"--resume"}), dir), 1);
+  const std::string refused = slurp(dir / "stderr");
+  EXPECT_NE(refused.find(ckpt + ": checkpoint format version 2, this tamp reads 1"),
+            std::string::npos) << refused;
+  EXPECT_EQ(std::count(refused.begin(), refused.end(), '\n'), 1) << refused;
+  EXPECT_TRUE(fs::exists(ckpt)) << "a refused checkpoint must be kept";
+  EXPECT_FALSE(fs::exists(out));
 }
 
 // ---- crash safety ------------------------------------------------------------------------------
