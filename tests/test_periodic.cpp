@@ -185,7 +185,7 @@ TEST(PeriodicCell, SimpleCubicG0MatchesClosedForm) {
   Scene lin = s;
   const LinearProbeResult r = linear_probe(lin, probe(1e-6));  // LDLT
   EXPECT_NEAR(r.probe.G0 / cf.G0_linear, 1.0, 1e-9);
-  EXPECT_EQ(r.probe.G0_contact, r.probe.G0);
+  EXPECT_NEAR(r.probe.G0_contact / cf.G0_linear, 1.0, 1e-9);
   EXPECT_NEAR(r.probe.d_eps2 / r.probe.d_eps1 / cf.eps2_over_eps1, 1.0, 1e-6);
   EXPECT_NEAR(r.probe.d_eps3 / r.probe.d_eps2, 1.0, 1e-9);
   EXPECT_EQ(r.network.kept, n * n * n);
@@ -196,8 +196,8 @@ TEST(PeriodicCell, SimpleCubicG0MatchesClosedForm) {
   Progress pr(false);
   const ProbeResult d = triaxial_probe(s, probe(1e-5), h, pr);
   EXPECT_TRUE(d.quasi_static) << "kinetic ratio " << d.max_kinetic_ratio;
-  EXPECT_EQ(d.G0, d.G0_contact);
   EXPECT_NEAR(d.G0 / cf.G0, 1.0, 5e-4) << "dynamic " << d.G0 << " secant " << cf.G0;
+  EXPECT_NEAR(d.G0_contact / cf.G0, 1.0, 5e-4) << "dynamic, contact stress " << d.G0_contact;
   std::printf("periodic SC: linear G0 %.7e (closed form %.7e), dynamic G0 %.7e (secant %.7e), "
               "%ld probe steps\n", r.probe.G0, cf.G0_linear, d.G0, cf.G0, d.timing.steps);
 }
@@ -267,8 +267,7 @@ TEST(PeriodicCell, RunProtocolRecordsTheCell) {
   EXPECT_NEAR(j["mean_stress"].get<double>() / cfg.prepare.confining_stress, 1.0,
               cfg.prepare.stress_tolerance);
   EXPECT_TRUE(j["probe_quasi_static"].get<bool>());
-  EXPECT_GT(j["G0"].get<double>(), 0.0);
-  EXPECT_EQ(j["G0"], j["G0_contact"]);
+  EXPECT_GT(j["G0"].get<double>(), 0.0);  // and G0 from the file's states: test_result_state.cpp
   const ResultData r = read_result(out);
   std::filesystem::remove(out);
   std::filesystem::remove(std::filesystem::path(out).replace_extension(".xdmf"));

@@ -1,7 +1,8 @@
 // A result file holds the prepared state with the box it belongs to (docs/manual.md, "HDF5
 // layout"): the unbalanced ratio, the contact stress and the contact count recomputed from the
 // file alone (positions, radii, the stored box, the material of the root attribute `config`,
-// the Hertz law) reproduce the summary's, for a periodic cell and for walls, with either probe.
+// the Hertz law) reproduce the summary's, for a periodic cell and for walls, with either probe;
+// for the dynamic probe the end state's box and /contacts give back its gamma and its G0.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -25,6 +26,7 @@ struct Recomputed {
   double unbalanced = 0.0;
   Mat3 contact_stress{};                 // Pa, Love-Weber over pairs and wall contacts
   std::array<double, 3> wall_stress{};   // Pa, mean of each pair of opposite walls
+  std::array<double, 3> wall_terms{};    // Pa, the wall contacts' share of contact_stress[a][a]
   long nc = 0;                           // sphere-sphere contacts
 };
 
@@ -72,6 +74,7 @@ Recomputed recompute(const std::vector<double>& x, const std::vector<double>& y,
           const double fw = hertz(r[i], r[i] - gap);
           net[i][a] += side == 0 ? fw : -fw;
           out.contact_stress[a][a] += fw * gap;
+          out.wall_terms[a] += fw * gap / volume;
           out.wall_stress[a] += 0.5 * fw / area;
           force_sum += fw, ++contacts;
         }
@@ -107,6 +110,49 @@ StateBox last_history_box(const ResultData& r) {
 
 void expect_rel(double got, double want, double tol, const std::string& what) {
   EXPECT_NEAR(got / want, 1.0, tol) << what << ": recomputed " << got << ", summary " << want;
+}
+
+// A dynamic probe's strain and G0 from the file's two states: gamma from the boxes of
+// /prepared and /particles (eps_a = -dL_a / L_a); the axial contact stress at the end from
+// /contacts (the force on j: fn n - s) with /particles' branch vectors, plus the walls' Hertz
+// terms at /particles; and the walls' own stress. /contacts is the probe's last force
+// evaluation, as the summary's end stress is; the walls' forces here are one step later, which
+// moves their share of the increment by about 1 / steps_probe (measured on tiny.toml: 8.6e-5 of
+// G0, 1.6e-5 of G0_contact; 1.5e-8 in the periodic cell, which has no walls).
+void expect_probe_from_states(const ResultData& r, const Recomputed& prepared, bool periodic,
+                              const Config& cfg) {
+  double gamma = 0.0;
+  for (int a = 0; a < 3; ++a)
+    gamma += (a == 2 ? -1.0 : 0.5) * (r.box.length[a] - r.prepared_box.length[a]) /
+             r.prepared_box.length[a];
+  expect_rel(gamma, scalar(r, "gamma"), 1e-12, "gamma from the boxes");
+  // The probe stops at its first step past the target: less than two mean steps beyond it.
+  const double steps = scalar(r, "steps_probe");
+  EXPECT_GE(gamma, cfg.probe.shear_strain);
+  EXPECT_LT(gamma - cfg.probe.shear_strain, 2.0 * cfg.probe.shear_strain / steps);
+
+  const Recomputed end = recompute(r.x, r.y, r.z, r.radius, r.box, periodic, cfg.material);
+  const std::array<const std::vector<double>*, 3> pos{&r.x, &r.y, &r.z};
+  double pairs_zz = 0.0;
+  for (std::size_t k = 0; k < r.ci.size(); ++k) {
+    double l[3], d2 = 0.0;
+    for (int a = 0; a < 3; ++a) {
+      l[a] = (*pos[a])[r.cj[k]] - (*pos[a])[r.ci[k]];
+      if (periodic) l[a] -= r.box.length[a] * std::round(l[a] / r.box.length[a]);
+      d2 += l[a] * l[a];
+    }
+    pairs_zz += (r.normal_force[k] * l[2] / std::sqrt(d2) - r.tangential_force[3 * k + 2]) * l[2];
+  }
+  const double volume = r.box.length[0] * r.box.length[1] * r.box.length[2];
+  const double contact_zz = pairs_zz / volume + end.wall_terms[2];
+  const double g0_contact = (contact_zz - prepared.contact_stress[2][2]) / (2.0 * gamma);
+  if (periodic) {
+    expect_rel(g0_contact, scalar(r, "G0"), 1e-6, "G0 of the cell's contact stress");
+  } else {
+    expect_rel(g0_contact, scalar(r, "G0_contact"), 3.0 / steps, "G0_contact");
+    expect_rel((end.wall_stress[2] - prepared.wall_stress[2]) / (2.0 * gamma), scalar(r, "G0"),
+               3.0 / steps, "G0 of the axial walls");
+  }
 }
 
 struct Case {
@@ -170,6 +216,7 @@ TEST_P(ResultState, FileReproducesTheSummary) {
   } else if (r.box.stored && r.prepared_box.stored) {
     // The probe shortened the sample along z: /particles has the box of its own state.
     EXPECT_LT(r.box.length[2], r.prepared_box.length[2]);
+    expect_probe_from_states(r, p, periodic, run_cfg);
   }
 }
 
