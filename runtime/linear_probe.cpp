@@ -640,7 +640,7 @@ LinearProbeResult linear_probe(Scene& s, const ProbeSettings& p, const LinearPro
   pr.strain_rate = 0.0;  // static
   pr.max_kinetic_ratio = 0.0;
   pr.max_unbalanced_ratio = unbalanced_ratio(s);  // of the state the response is taken about
-  pr.quasi_static = true;
+  pr.quasi_static = true;  // the static limit; a state it cannot hold statically is refused above
   pr.timing.name = "probe";
   pr.timing.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;

@@ -122,7 +122,8 @@ TEST(LinearProbe, SimpleCubicMatchesClosedFormWithEverySolver) {
     // Lateral strain from the area term alone: -sigma0 / (2 G0_t + sigma0) per axial strain.
     EXPECT_NEAR(r.probe.d_eps2 / r.probe.d_eps1 / (-kSigma0 / (2 * cf.G0_tangent + kSigma0)),
                 1.0, 1e-3);
-    EXPECT_DOUBLE_EQ(r.probe.gamma, 1e-6);
+    // The strains reported are the response at the requested gamma: their combination gives it.
+    EXPECT_NEAR((r.probe.d_eps1 - 0.5 * (r.probe.d_eps2 + r.probe.d_eps3)) / 1e-6, 1.0, 1e-12);
     EXPECT_EQ(r.network.kept, n * n * n);
     EXPECT_EQ(r.dofs, 6 * n * n * n + 4);
     EXPECT_LT(r.residual, 1e-9);
@@ -171,14 +172,16 @@ TEST(LinearProbe, RunProtocolWithMethodLinear) {
   const nlohmann::json g = run_protocol(load_config(path, {"sample.seed=1"}), "", 1);
   EXPECT_NEAR(j["G0"].get<double>() / g["G0"].get<double>(), 1.0, 0.05);
   EXPECT_NEAR(j["G0_contact"].get<double>() / j["G0"].get<double>(), 1.0, 1e-3);
-  EXPECT_DOUBLE_EQ(j["gamma"].get<double>(), cfg.probe.shear_strain);
+  const double gamma = j["d_eps1"].get<double>() -
+                       0.5 * (j["d_eps2"].get<double>() + j["d_eps3"].get<double>());
+  EXPECT_NEAR(gamma / cfg.probe.shear_strain, 1.0, 1e-12);
+  EXPECT_NEAR(j["d_sigma1"].get<double>() / (2.0 * gamma) / j["G0"].get<double>(), 1.0, 1e-12);
   EXPECT_EQ(j["steps_probe"], 0);
   EXPECT_EQ(j["linear_solver"], "ldlt");
   EXPECT_GT(j["linear_dofs"].get<long>(), 6 * 200);
   EXPECT_LT(j["linear_residual"].get<double>(), 1e-9);
   EXPECT_EQ(j["linear_particles_kept"].get<long>() + j["linear_particles_removed"].get<long>(),
             j["Np"].get<long>());
-  EXPECT_TRUE(j["probe_quasi_static"].get<bool>());
 }
 
 // Pure graph rules: recursive removal below two contacts, clusters spanning no pair of
