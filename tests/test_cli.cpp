@@ -158,7 +158,9 @@ TEST(Cli, HelpAndVersionExitZero) {
   EXPECT_EQ(r.out, "tamp " TAMP_VERSION " (git commit " TAMP_GIT_COMMIT ")\n");
 }
 
-// Regression: a small mixture against its stored result (tests/data/), stored by this build.
+// Regression: a small mixture against its stored result (tests/data/: `_made_by_commit` names
+// the commit whose build stored it, `_reproduced_at_commit` the last one checked to give every
+// stored value bit for bit).
 // Same build and machine: the run is deterministic, so the numbers agree to rounding. Another
 // compiler or libm may change the last bits of the generated mixture, and the packing process
 // amplifies them into a different (statistically equivalent) sample. 2000 spheres (seeds 1-3
@@ -187,9 +189,10 @@ TEST_P(CliRegression, StoredResultAndThreadIndependence) {
     EXPECT_EQ(ja[k].dump(), jb[k].dump()) << k << ": 1 and 2 threads differ";
   std::ifstream gf(std::string(TAMP_SOURCE_DIR) + "/" + c.golden);
   auto g = nlohmann::json::parse(gf);
-  EXPECT_NEAR(ja["G0"].get<double>() / g["G0"].get<double>(), 1.0, c.tol_g0);
-  EXPECT_NEAR(ja["void_ratio"].get<double>() / g["void_ratio"].get<double>(), 1.0, c.tol_e);
-  EXPECT_NEAR(ja["CN_m"].get<double>() / g["CN_m"].get<double>(), 1.0, c.tol_cn);
+  const std::string made = "stored by commit " + g["_made_by_commit"].get<std::string>();
+  EXPECT_NEAR(ja["G0"].get<double>() / g["G0"].get<double>(), 1.0, c.tol_g0) << made;
+  EXPECT_NEAR(ja["void_ratio"].get<double>() / g["void_ratio"].get<double>(), 1.0, c.tol_e) << made;
+  EXPECT_NEAR(ja["CN_m"].get<double>() / g["CN_m"].get<double>(), 1.0, c.tol_cn) << made;
   EXPECT_TRUE(ja["probe_quasi_static"].get<bool>());
   EXPECT_TRUE(fs::exists(h1));
   EXPECT_TRUE(fs::exists(fs::path(h1).replace_extension(".xdmf")));
