@@ -1,7 +1,9 @@
 // Checkpoint, resume and crash safety (docs/reliability.md): a run stopped at a step boundary
 // in any stage and resumed gives bitwise the result of the uninterrupted run; SIGTERM writes a
-// checkpoint; SIGKILL at any moment leaves no result or a complete one, and a checkpoint that
-// loads and resumes to the same result; damaged files give one-line errors.
+// checkpoint and a second SIGINT kills at once, leaving the last checkpoint valid; a checkpoint
+// of another commit is resumed with a warning and one of another format refused; SIGKILL at any
+// moment leaves no result or a complete one, and a checkpoint that loads and resumes to the same
+// result; damaged files give one-line errors.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/resource.h>
@@ -118,6 +120,7 @@ pid_t spawn(const std::vector<std::string>& args, const fs::path& dir, rlim_t fi
   for (std::string& a : all) argv.push_back(a.data());
   argv.push_back(nullptr);
   const std::string out = (dir / "stdout").string(), err = (dir / "stderr").string();
+  std::fflush(nullptr);  // else the child's freopen writes out the parent's buffered output
   const pid_t pid = ::fork();
   if (pid == 0) {
     if (!std::freopen(out.c_str(), "w", stdout) || !std::freopen(err.c_str(), "w", stderr)) ::_exit(126);
@@ -324,6 +327,58 @@ TEST(Resume, SigtermWritesCheckpointAndResumeGivesSameResult) {
                      "SIGTERM and --resume");
 }
 
+namespace {
+
+// Whether a live process catches sig (/proc/PID/status, SigCgt); false once it has exited.
+// SA_RESETHAND drops the handler as the first signal is delivered.
+bool catches(pid_t pid, int sig) {
+  std::ifstream f("/proc/" + std::to_string(pid) + "/status");
+  bool caught = false, alive = true;
+  for (std::string line; std::getline(f, line);) {
+    if (line.rfind("State:", 0) == 0) alive = line.find("zombie") == std::string::npos;
+    if (line.rfind("SigCgt:", 0) == 0) caught = (std::stoull(line.substr(7), nullptr, 16) >> (sig - 1)) & 1;
+  }
+  return alive && caught;
+}
+
+}  // namespace
+
+// docs/reliability.md: "A second signal kills at once; the previous checkpoint is still valid."
+// The second SIGINT is sent once the first has been delivered (its handler gone), while the run
+// finishes its step and writes its checkpoint. A run that got there first exits 75, so that
+// race is tried up to 5 times; a run that handled the second signal like the first always would.
+TEST(Resume, SecondSigintKillsAtOnceAndTheCheckpointStaysValid) {
+  const fs::path dir = fresh_dir("sigint2");
+  const fs::path cfg = write_config(dir, "fire");
+  ASSERT_EQ(tamp_cli(run_args(cfg, dir / "ref.h5"), dir), 0) << slurp(dir / "stderr");
+  const fs::path out = dir / "int.h5", ckpt = tamp::checkpoint_path(out.string());
+  int status = 0, attempts = 0;
+  while (attempts < 5 && status != 128 + SIGINT) {
+    ++attempts;
+    fs::remove(ckpt);
+    const pid_t pid = spawn(run_args(cfg, out, {"--set", "output.checkpoint_steps=3000"}), dir);
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto waited = [&] { return std::chrono::steady_clock::now() - t0 > std::chrono::seconds(60); };
+    while (!fs::exists(ckpt) && !waited()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    ASSERT_TRUE(catches(pid, SIGINT));
+    ::kill(pid, SIGINT);
+    while (catches(pid, SIGINT) && !waited()) {
+    }
+    ::kill(pid, SIGINT);
+    status = wait_for(pid);
+    ASSERT_TRUE(status == 128 + SIGINT || status == 75) << status << ": " << slurp(dir / "stderr");
+  }
+  ASSERT_EQ(status, 128 + SIGINT) << "the second SIGINT did not kill the run";
+  std::printf("killed by the second SIGINT at attempt %d\n", attempts);
+  EXPECT_FALSE(fs::exists(out));
+  ASSERT_TRUE(fs::exists(ckpt));
+  EXPECT_NO_THROW(tamp::StateIO::load(ckpt.string()));
+  ASSERT_EQ(tamp_cli(run_args(cfg, out, {"--resume"}), dir), 0) << slurp(dir / "stderr");
+  EXPECT_NE(slurp(dir / "stderr").find("resuming"), std::string::npos);
+  expect_same_result(tamp::read_result((dir / "ref.h5").string()), tamp::read_result(out.string()),
+                     "second SIGINT and --resume");
+}
+
 TEST(Resume, RefusesCheckpointOfAnotherConfigAndStartsFreshWithoutOne) {
   const fs::path dir = fresh_dir("mismatch");
   const tamp::Config cfg = tamp::load_config(write_config(dir, "fire").string());
@@ -358,6 +413,74 @@ TEST(Resume, RefusesCheckpointOfAnotherConfigAndStartsFreshWithoutOne) {
   ASSERT_EQ(tamp_cli(run_args(config, out, {"--resume"}), dir), 0) << slurp(dir / "stderr");
   EXPECT_NE(slurp(dir / "stderr").find("starting from the beginning"), std::string::npos);
   EXPECT_TRUE(fs::exists(out));
+}
+
+namespace {
+
+// A checkpoint image with its trailing FNV-1a checksum (runtime/checkpoint.hpp) recomputed, as
+// a build that wrote these bytes would have written it.
+std::string resealed(std::string image) {
+  std::uint64_t h = 14695981039346656037ull;
+  for (std::size_t i = 0; i + 8 < image.size(); ++i) {
+    h ^= static_cast<unsigned char>(image[i]);
+    h *= 1099511628211ull;
+  }
+  std::memcpy(image.data() + image.size() - 8, &h, 8);
+  return image;
+}
+
+}  // namespace
+
+// docs/reliability.md: a checkpoint written by another tamp version or commit (here: its commit
+// record edited) is resumed with a warning, to the uninterrupted run's result (bitwise here,
+// since this build made both); one of another checkpoint format version is refused in one line,
+// and kept.
+TEST(Resume, CheckpointOfAnotherCommitOrFormat) {
+  const fs::path dir = fresh_dir("version");
+  const fs::path cfg = write_config(dir, "fire");
+  ASSERT_EQ(tamp_cli(run_args(cfg, dir / "ref.h5"), dir), 0) << slurp(dir / "stderr");
+  const fs::path out = dir / "v.h5";
+  const std::string ckpt = tamp::checkpoint_path(out.string());
+  tamp::RunOptions stop;
+  stop.threads = 1;
+  stop.stop_at_step = 1000;
+  EXPECT_THROW(tamp::run_protocol(tamp::load_config(cfg.string()), out.string(), stop),
+               tamp::RunInterrupted);
+  const std::string image = slurp(ckpt);
+  // The git_commit record: u32 name size, the name, u32 element size 1, u64 count, the text.
+  const std::string name = "git_commit";
+  const std::size_t at = image.find(name);
+  ASSERT_NE(at, std::string::npos);
+  std::uint32_t name_size = 0;
+  std::memcpy(&name_size, image.data() + at - 4, 4);
+  ASSERT_EQ(name_size, name.size());
+  std::uint64_t count = 0;
+  std::memcpy(&count, image.data() + at + name.size() + 4, 8);
+  ASSERT_GT(count, 0u);
+  std::string other = image;
+  const std::size_t text = at + name.size() + 12;
+  for (std::size_t k = 0; k < count; ++k) other[text + k] = other[text + k] == '0' ? '1' : '0';
+  const std::string commit = other.substr(text, count);
+  std::ofstream(ckpt, std::ios::binary) << resealed(other);
+  ASSERT_EQ(tamp_cli(run_args(cfg, out, {"--resume"}), dir), 0) << slurp(dir / "stderr");
+  const std::string err = slurp(dir / "stderr");
+  EXPECT_NE(err.find("warning: " + ckpt + " was written by tamp " TAMP_VERSION " (commit " +
+                     commit + ")"), std::string::npos) << err;
+  expect_same_result(tamp::read_result((dir / "ref.h5").string()), tamp::read_result(out.string()),
+                     "resumed from another commit's checkpoint");
+
+  fs::remove(out);
+  std::string format = image;
+  const std::uint32_t version = 2;  // after the 8-byte magic
+  std::memcpy(format.data() + 8, &version, 4);
+  std::ofstream(ckpt, std::ios::binary) << resealed(format);
+  EXPECT_EQ(tamp_cli(run_args(cfg, out, {"--resume"}), dir), 1);
+  const std::string refused = slurp(dir / "stderr");
+  EXPECT_NE(refused.find(ckpt + ": checkpoint format version 2, this tamp reads 1"),
+            std::string::npos) << refused;
+  EXPECT_EQ(std::count(refused.begin(), refused.end(), '\n'), 1) << refused;
+  EXPECT_TRUE(fs::exists(ckpt)) << "a refused checkpoint must be kept";
+  EXPECT_FALSE(fs::exists(out));
 }
 
 // ---- crash safety ------------------------------------------------------------------------------

@@ -122,7 +122,8 @@ TEST(LinearProbe, SimpleCubicMatchesClosedFormWithEverySolver) {
     // Lateral strain from the area term alone: -sigma0 / (2 G0_t + sigma0) per axial strain.
     EXPECT_NEAR(r.probe.d_eps2 / r.probe.d_eps1 / (-kSigma0 / (2 * cf.G0_tangent + kSigma0)),
                 1.0, 1e-3);
-    EXPECT_DOUBLE_EQ(r.probe.gamma, 1e-6);
+    // The strains reported are the response at the requested gamma: their combination gives it.
+    EXPECT_NEAR((r.probe.d_eps1 - 0.5 * (r.probe.d_eps2 + r.probe.d_eps3)) / 1e-6, 1.0, 1e-12);
     EXPECT_EQ(r.network.kept, n * n * n);
     EXPECT_EQ(r.dofs, 6 * n * n * n + 4);
     EXPECT_LT(r.residual, 1e-9);
@@ -162,9 +163,8 @@ TEST(LinearProbe, AgreesWithDynamicProbeOnMixtureAtStrain1e6) {
 // `tamp run` with probe.method = "linear": the probe stage is the solve (no time steps) and
 // the summary carries its diagnostics. G0 within the 5 % tolerance of the dynamic regression
 // value of this sample (tests/test_cli.cpp; measured: 0.5 % below, the secant at 1e-5).
-// tiny.toml at seed 1, probed both ways: seed 3's sample (the regression scene's) has a
-// negative pivot that changes G0 by 0.2 %, which the guard rejects by design (tested below);
-// this test needs a sample that is a stable equilibrium.
+// tiny.toml at seed 1, probed both ways. A sample whose negative pivots move G0 by more than
+// 1e-3 is refused instead (FailureModes.LinearProbeRefusesNegativePivotsThatMoveG0).
 TEST(LinearProbe, RunProtocolWithMethodLinear) {
   const std::string path = std::string(TAMP_SOURCE_DIR) + "/configs/ci/tiny.toml";
   const Config cfg = load_config(path, {"probe.method=\"linear\"", "sample.seed=1"});
@@ -172,14 +172,16 @@ TEST(LinearProbe, RunProtocolWithMethodLinear) {
   const nlohmann::json g = run_protocol(load_config(path, {"sample.seed=1"}), "", 1);
   EXPECT_NEAR(j["G0"].get<double>() / g["G0"].get<double>(), 1.0, 0.05);
   EXPECT_NEAR(j["G0_contact"].get<double>() / j["G0"].get<double>(), 1.0, 1e-3);
-  EXPECT_DOUBLE_EQ(j["gamma"].get<double>(), cfg.probe.shear_strain);
+  const double gamma = j["d_eps1"].get<double>() -
+                       0.5 * (j["d_eps2"].get<double>() + j["d_eps3"].get<double>());
+  EXPECT_NEAR(gamma / cfg.probe.shear_strain, 1.0, 1e-12);
+  EXPECT_NEAR(j["d_sigma1"].get<double>() / (2.0 * gamma) / j["G0"].get<double>(), 1.0, 1e-12);
   EXPECT_EQ(j["steps_probe"], 0);
   EXPECT_EQ(j["linear_solver"], "ldlt");
   EXPECT_GT(j["linear_dofs"].get<long>(), 6 * 200);
   EXPECT_LT(j["linear_residual"].get<double>(), 1e-9);
   EXPECT_EQ(j["linear_particles_kept"].get<long>() + j["linear_particles_removed"].get<long>(),
             j["Np"].get<long>());
-  EXPECT_TRUE(j["probe_quasi_static"].get<bool>());
 }
 
 // Pure graph rules: recursive removal below two contacts, clusters spanning no pair of
