@@ -28,14 +28,24 @@ namespace {
 // The one piece of global state: a signal handler can reach nothing else. `tamp run` polls it
 // at step boundaries.
 volatile std::sig_atomic_t stop_signal = 0;
-extern "C" void request_stop(int sig) { stop_signal = sig; }
+// The first SIGINT or SIGTERM asks for a stop; either one after it kills at once (the last
+// checkpoint stays valid): both go back to the default action (sigaction is async-signal-safe).
+extern "C" void request_stop(int sig) {
+  stop_signal = sig;
+  struct sigaction dfl {};
+  dfl.sa_handler = SIG_DFL;
+  sigemptyset(&dfl.sa_mask);
+  sigaction(SIGTERM, &dfl, nullptr);
+  sigaction(SIGINT, &dfl, nullptr);
+}
 
-// SA_RESETHAND: a second signal kills at once (the last checkpoint stays valid).
 void catch_stop_signals() {
   struct sigaction sa {};
   sa.sa_handler = request_stop;
-  sa.sa_flags = SA_RESETHAND;
   sigemptyset(&sa.sa_mask);
+  // Neither interrupts the handler of the other, so the reset above cannot be overtaken.
+  sigaddset(&sa.sa_mask, SIGTERM);
+  sigaddset(&sa.sa_mask, SIGINT);
   sigaction(SIGTERM, &sa, nullptr);
   sigaction(SIGINT, &sa, nullptr);
 }

@@ -341,14 +341,13 @@ bool catches(pid_t pid, int sig) {
   return alive && caught;
 }
 
-}  // namespace
-
 // docs/reliability.md: "A second signal kills at once; the previous checkpoint is still valid."
-// The second SIGINT is sent once the first has been delivered (its handler gone), while the run
-// finishes its step and writes its checkpoint. A run that got there first exits 75, so that
-// race is tried up to 5 times; a run that handled the second signal like the first always would.
-TEST(Resume, SecondSigintKillsAtOnceAndTheCheckpointStaysValid) {
-  const fs::path dir = fresh_dir("sigint2");
+// A run stopped by `first` (SIGINT or SIGTERM) is sent SIGINT once the first has been delivered
+// (SIGINT's handler gone), while it finishes its step and writes its checkpoint. A run that got
+// there first exits 75, so that race is tried up to 5 times; a run that handled the second
+// signal like the first always would.
+void expect_second_signal_kills(int first) {
+  const fs::path dir = fresh_dir(first == SIGINT ? "sigint2" : "sigterm_int");
   const fs::path cfg = write_config(dir, "fire");
   ASSERT_EQ(tamp_cli(run_args(cfg, dir / "ref.h5"), dir), 0) << slurp(dir / "stderr");
   const fs::path out = dir / "int.h5", ckpt = tamp::checkpoint_path(out.string());
@@ -361,9 +360,12 @@ TEST(Resume, SecondSigintKillsAtOnceAndTheCheckpointStaysValid) {
     const auto waited = [&] { return std::chrono::steady_clock::now() - t0 > std::chrono::seconds(60); };
     while (!fs::exists(ckpt) && !waited()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
     ASSERT_TRUE(catches(pid, SIGINT));
-    ::kill(pid, SIGINT);
+    ::kill(pid, first);
     while (catches(pid, SIGINT) && !waited()) {
     }
+    const bool still_caught = catches(pid, SIGINT);
+    if (still_caught) ::kill(pid, SIGKILL), wait_for(pid);
+    ASSERT_FALSE(still_caught) << "SIGINT is still caught after the first signal";
     ::kill(pid, SIGINT);
     status = wait_for(pid);
     ASSERT_TRUE(status == 128 + SIGINT || status == 75) << status << ": " << slurp(dir / "stderr");
@@ -377,6 +379,17 @@ TEST(Resume, SecondSigintKillsAtOnceAndTheCheckpointStaysValid) {
   EXPECT_NE(slurp(dir / "stderr").find("resuming"), std::string::npos);
   expect_same_result(tamp::read_result((dir / "ref.h5").string()), tamp::read_result(out.string()),
                      "second SIGINT and --resume");
+}
+
+}  // namespace
+
+TEST(Resume, SecondSigintKillsAtOnceAndTheCheckpointStaysValid) {
+  {
+    SCOPED_TRACE("SIGINT, then SIGINT");
+    expect_second_signal_kills(SIGINT);
+  }
+  SCOPED_TRACE("SIGTERM, then SIGINT");
+  expect_second_signal_kills(SIGTERM);
 }
 
 TEST(Resume, RefusesCheckpointOfAnotherConfigAndStartsFreshWithoutOne) {
