@@ -88,7 +88,6 @@ const std::vector<Key>& schema() {
       {TAMP_KEY(probe, strain_rate), at_least(0)},
       {TAMP_KEY(probe, method), {}, {"dynamic", "linear"}},
       {TAMP_KEY(probe, max_steps), at_least(1)},
-      {TAMP_KEY(probe, relax_steps), at_least(0)},
       {TAMP_KEY(output, history_interval), at_least(1)},
       {TAMP_KEY(output, progress)},
       {TAMP_KEY(output, checkpoint_interval), at_least(0)},

@@ -83,7 +83,6 @@ struct ProbeConfig {
   double strain_rate = 0.0;        // 1/s, >= 0; 0 = automatic
   std::string method = "dynamic";  // "dynamic" | "linear"
   long max_steps = 2000000;        // >= 1
-  long relax_steps = 0;            // >= 0
   bool operator==(const ProbeConfig&) const = default;
 };
 

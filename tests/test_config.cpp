@@ -118,7 +118,6 @@ sliding = true
 strain_rate = 0.5
 method = "linear"
 max_steps = 3000
-relax_steps = 10
 
 [output]
 history_interval = 20
@@ -164,7 +163,6 @@ TEST(Config, EveryKeyParses) {
   EXPECT_EQ(c.probe.strain_rate, 0.5);
   EXPECT_EQ(c.probe.method, "linear");
   EXPECT_EQ(c.probe.max_steps, 3000);
-  EXPECT_EQ(c.probe.relax_steps, 10);
   EXPECT_EQ(c.output.history_interval, 20);
   EXPECT_FALSE(c.output.progress);
 }
@@ -347,7 +345,6 @@ INSTANTIATE_TEST_SUITE_P(
         OutOfRange{"probe.shear_strain", "0", "must be in (0, 0.01), got 0"},
         OutOfRange{"probe.strain_rate", "-1", "must be >= 0, got -1"},
         OutOfRange{"probe.max_steps", "0", "must be >= 1, got 0"},
-        OutOfRange{"probe.relax_steps", "-2", "must be >= 0, got -2"},
         OutOfRange{"output.history_interval", "0", "must be >= 1, got 0"}));
 
 // The edges of the closed ends are accepted.
