@@ -16,6 +16,7 @@
 
 #include "scratch_dir.hpp"
 #include "runtime/config.hpp"
+#include "runtime/packing.hpp"
 #include "runtime/result_io.hpp"
 #include "runtime/run.hpp"
 
@@ -352,6 +353,49 @@ INSTANTIATE_TEST_SUITE_P(
                       Mixture{"fc0", 2.0, 0.0, 300, "walls"}, Mixture{"fc0", 2.0, 0.0, 300, "periodic"}),
     [](const auto& info) { return std::string(info.param.name) + "_" + info.param.boundary; });
 
+// FC 0 and FC 100 % of one PSR are one mixture at two scales: every sphere of FC 100 % is a
+// fine, diameters uniform in [2/3, 4/3] x Dc / PSR, those of FC 0 the same x Dc. Hertz forces
+// scale as L^2, masses as L^3, the time step as L and stresses not at all, so the protocol is
+// scale-free and G0 depends on the packing's shape only. Exactly: FC 0's prepared packing and
+// the same packing scaled by 1 / PSR, each run again from the file, give the same G0, void
+// ratio and step count, up to the rounding of the scaled coordinates (1e-16 relative, grown
+// by the steps the preparation takes again; tolerance below).
+TEST(FcZeroAndFcHundred, OnePackingAtTwoScalesGivesOneG0) {
+  const double psr = 3.0;
+  const std::string dir = test::unique_temp_dir("tamp_physics_scale").string();
+  const ResultData res = prepare(dir + "/fc0.h5", {"sample.particles=300", "sample.psr=3.0",
+                                       "sample.fines_content=0.0", "sample.boundary=\"periodic\""});
+  std::array<double, 3> g0{}, e{}, steps{};
+  for (int k = 0; k < 2; ++k) {
+    const double f = k == 0 ? 1.0 : 1.0 / psr;
+    Packing p;
+    const std::array<const std::vector<double>*, 3> pos{&res.prepared_x, &res.prepared_y,
+                                                        &res.prepared_z};
+    std::array<std::vector<double>*, 3> out{&p.x, &p.y, &p.z};
+    for (int a = 0; a < 3; ++a) {
+      const double l = res.prepared_box.length[a];
+      p.box[a] = f * l;
+      for (double v : *pos[a]) {
+        const double u = v - res.prepared_box.lo[a];
+        out[a]->push_back(f * (u - l * std::floor(u / l)));
+      }
+    }
+    for (double r : res.radius) p.r.push_back(f * r);
+    const std::string packing = dir + "/scaled" + std::to_string(k) + ".txt";
+    write_packing(packing, p);
+    const ResultData run = prepare(dir + "/scaled" + std::to_string(k) + ".h5", {"sample.packing=\"" + packing + "\"",
+                                                  "sample.boundary=\"periodic\""});
+    g0[k] = scalar(run, "G0"), e[k] = scalar(run, "void_ratio"), steps[k] = scalar(run, "steps");
+  }
+  std::printf("[physics] G0 %.15g / %.15g Pa (%.3g), e %.15g / %.15g, steps %g / %g\n", g0[0],
+              g0[1], g0[1] / g0[0] - 1.0, e[0], e[1], steps[0], steps[1]);
+  EXPECT_EQ(steps[0], steps[1]);
+  // Measured 1.3e-13 on G0 and 2e-15 on e (100 steps); 1e-11 leaves room for another ISA's
+  // kernel, still far below any physical effect of scale.
+  EXPECT_NEAR(g0[1] / g0[0], 1.0, 1e-11);
+  EXPECT_NEAR(e[1] / e[0], 1.0, 1e-11);
+}
+
 // The stability check on two crystals in equilibrium at sigma0 in a periodic cell, nearest
 // neighbours in contact: the simple cubic one is a saddle (a plane of frictionless spheres
 // slides over the next, only the geometric term -fn/d resisting: negative), the FCC one a
@@ -392,6 +436,38 @@ TEST(StabilityCheck, SimpleCubicIsUnstableFccIsStable) {
       EXPECT_GT(sp.negative, 0);
     }
   }
+}
+
+// The generator's FC 0 and FC 100 % samples of one PSR draw different random numbers (coarse
+// candidates first, then fines: runtime/mixture.hpp), so they are the same mixture in
+// distribution only: their G0 over seeds must agree within the seed scatter. Two-sample t
+// test, pooled variance, n seeds each: |t| below the two-sided 0.1 % point of Student's t with
+// 2 n - 2 = 6 degrees of freedom, 5.959.
+TEST(FcZeroAndFcHundred, GeneratedSamplesAgreeWithinSeedScatter) {
+  const int seeds = 4;
+  const std::string dir = test::unique_temp_dir("tamp_physics_fc").string();
+  std::array<std::vector<double>, 2> g0;
+  for (int k = 0; k < 2; ++k)
+    for (int seed = 1; seed <= seeds; ++seed) {
+      const ResultData run =
+          prepare(dir + "/fc" + std::to_string(k) + "_" + std::to_string(seed) + ".h5",
+                  {"sample.particles=300", "sample.psr=3.0",
+                   std::string("sample.fines_content=") + (k == 0 ? "0.0" : "1.0"),
+                   "sample.seed=" + std::to_string(seed), "sample.boundary=\"periodic\""});
+      EXPECT_EQ(scalar(run, k == 0 ? "n_coarse" : "n_fines"), 300.0);
+      g0[k].push_back(scalar(run, "G0"));
+    }
+  std::array<double, 2> mean{}, var{};
+  for (int k = 0; k < 2; ++k) {
+    for (double g : g0[k]) mean[k] += g / seeds;
+    for (double g : g0[k]) var[k] += (g - mean[k]) * (g - mean[k]) / (seeds - 1);
+  }
+  const double pooled = std::sqrt(0.5 * (var[0] + var[1]) * 2.0 / seeds);
+  const double t = (mean[1] - mean[0]) / pooled;
+  std::printf("[physics] FC 0: G0 %.5g +- %.3g MPa, FC 100: %.5g +- %.3g MPa (seeds 1-%d), t %.3f\n",
+              mean[0] / 1e6, std::sqrt(var[0]) / 1e6, mean[1] / 1e6, std::sqrt(var[1]) / 1e6,
+              seeds, t);
+  EXPECT_LT(std::fabs(t), 5.959);
 }
 
 }  // namespace
