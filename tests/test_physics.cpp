@@ -199,9 +199,9 @@ Hessian enthalpy_hessian(const State& s, const std::vector<char>& kept, double g
 }
 
 // Eigenvalues of the scaled Hessian below `zero` in magnitude are zero modes; below -zero,
-// instabilities. zero: 1e-9, far above the roundoff of a dense solve of a scaled matrix with
-// entries of order 1 (~1e-13 for a thousand dofs) and far below the smallest positive
-// eigenvalue of every prepared sample here (reported by the test).
+// instabilities. zero: 1e-9, between the roundoff of the zero modes (at most 4e-15 on the
+// samples here, entries of order 1) and the smallest positive eigenvalue (at least 1.5e-5),
+// measured on the prepared samples below; a state short of equilibrium goes to -1e-3.
 struct Spectrum {
   int negative = 0, zero = 0;
   double lowest = 0.0, lowest_positive = 0.0;
