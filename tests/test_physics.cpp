@@ -150,12 +150,8 @@ std::vector<char> skeleton(const State& s) {
 // edge strains e_a, which add diag(l) e to every branch. sigma0 V: d2V/dw_a dw_b = s_a s_b L_c
 // (walls of different axes), d2V/de_a de_b = V (a != b). Rattlers and their contacts are left
 // out (they carry no load of the skeleton). Returned Jacobi-scaled, D^-1/2 H D^-1/2 (the
-// dofs have different units), together with the number of skeleton particles.
-struct Hessian {
-  Eigen::MatrixXd scaled;
-  int particles = 0;
-};
-Hessian enthalpy_hessian(const State& s, const std::vector<char>& kept, double geometric_sign = -1.0) {
+// dofs have different units).
+Eigen::MatrixXd enthalpy_hessian(const State& s, const std::vector<char>& kept) {
   std::vector<int> index(s.r.size(), -1);
   int m = 0;
   for (std::size_t i = 0; i < s.r.size(); ++i)
@@ -165,15 +161,16 @@ Hessian enthalpy_hessian(const State& s, const std::vector<char>& kept, double g
   for (const auto& c : s.pairs) {
     if (!kept[c.i] || !kept[c.j]) continue;
     Eigen::Vector3d n(c.l[0] / c.d, c.l[1] / c.d, c.l[2] / c.d);
-    const Eigen::Matrix3d k = c.kn * n * n.transpose() +
-                              geometric_sign * c.fn / c.d * (Eigen::Matrix3d::Identity() - n * n.transpose());
-    // Relative displacement B q = u_j - u_i (+ diag(l) e in the cell).
-    Eigen::MatrixXd b = Eigen::MatrixXd::Zero(3, nd);
-    b.block<3, 3>(0, 3 * index[c.i]) = -Eigen::Matrix3d::Identity();
-    b.block<3, 3>(0, 3 * index[c.j]) = Eigen::Matrix3d::Identity();
-    if (s.periodic)
-      for (int a = 0; a < 3; ++a) b(a, b0 + a) = c.l[a];
-    h += b.transpose() * k * b;
+    const Eigen::Matrix3d k = c.kn * n * n.transpose() -
+                              c.fn / c.d * (Eigen::Matrix3d::Identity() - n * n.transpose());
+    // Relative displacement u_j - u_i (+ diag(l) e in the cell): blocks B_x at dof offsets.
+    std::array<int, 3> at{3 * index[c.i], 3 * index[c.j], b0};
+    std::array<Eigen::Matrix3d, 3> b{-Eigen::Matrix3d::Identity(), Eigen::Matrix3d::Identity(),
+                                     Eigen::Vector3d(c.l[0], c.l[1], c.l[2]).asDiagonal()};
+    const int blocks = s.periodic ? 3 : 2;
+    for (int x = 0; x < blocks; ++x)
+      for (int y = 0; y < blocks; ++y)
+        h.block<3, 3>(at[x], at[y]) += b[x].transpose() * k * b[y];
   }
   for (const auto& w : s.walls) {
     if (!kept[w.i]) continue;
@@ -195,13 +192,13 @@ Hessian enthalpy_hessian(const State& s, const std::vector<char>& kept, double g
     }
   Eigen::VectorXd scale(nd);
   for (int k = 0; k < nd; ++k) scale[k] = h(k, k) > 0.0 ? 1.0 / std::sqrt(h(k, k)) : 1.0;
-  return {scale.asDiagonal() * h * scale.asDiagonal(), m};
+  return scale.asDiagonal() * h * scale.asDiagonal();
 }
 
 // Eigenvalues of the scaled Hessian below `zero` in magnitude are zero modes; below -zero,
-// instabilities. zero: 1e-9, between the roundoff of the zero modes (at most 4e-15 on the
-// samples here, entries of order 1) and the smallest positive eigenvalue (at least 1.5e-5),
-// measured on the prepared samples below; a state short of equilibrium goes to -1e-3.
+// instabilities. zero: 1e-9, between roundoff (the lowest eigenvalue, a zero mode, is -4e-15
+// or above on the prepared samples below, entries of order 1) and the smallest positive
+// eigenvalue there (2.2e-5 or above); a state short of equilibrium goes to -1e-3.
 struct Spectrum {
   int negative = 0, zero = 0;
   double lowest = 0.0, lowest_positive = 0.0;
@@ -272,13 +269,13 @@ TEST_P(PhysicsChecks, PreparedStateObeysMechanics) {
   const std::vector<char> kept = skeleton(s);
   const int n_kept = static_cast<int>(std::count(kept.begin(), kept.end(), 1));
 
-  // 1. Isostaticity. The Hessian H of check 3 is positive definite but for the 3 rigid
-  // translations (check 3), on D = 3 n_kept (cell: 3 n_kept - 3 translations + 3 edges;
-  // walls: 3 n_kept + 6 walls - 3 translations, D = 3 n_kept + 3). Its geometric term is
-  // negative semi-definite, so H <= sum_c kn b_c b_c^T + sigma0 H_V, of rank at most
-  // N_c + 1 (each contact one b_c; H_V, zero diagonal and positive off-diagonal, has one
-  // positive eigenvalue): N_c + 1 >= D. Cell: N_c >= 3 n_kept - 1 (Z >= 6 - 2 / n_kept);
-  // walls, wall contacts N_w among the constraints: N_c + N_w >= 3 n_kept + 2.
+  // 1. Isostaticity. Check 3 finds the Hessian H positive definite off the 3 rigid
+  // translations, on D = 3 n_kept dimensions in the cell (3 n_kept translations - 3 + 3 edge
+  // strains) and D = 3 n_kept + 3 between walls (+ 6 walls - 3). Its geometric term is
+  // negative semi-definite, so H <= sum_c kn b_c b_c^T + sigma0 H_V, of rank at most the
+  // number of contacts (one b_c each, wall contacts N_w included) + 1 (H_V has one positive
+  // eigenvalue: in the edges' coordinates its diagonal is zero, its off-diagonal positive).
+  // Cell: N_c >= 3 n_kept - 1 (Z >= 6 - 2 / n_kept); walls: N_c + N_w >= 3 n_kept + 2.
   long nc = 0, nw = 0;
   for (const auto& c : s.pairs) nc += kept[c.i] && kept[c.j];
   for (const auto& w : s.walls) nw += kept[w.i];
@@ -316,8 +313,7 @@ TEST_P(PhysicsChecks, PreparedStateObeysMechanics) {
 
   // 3. A local minimum of U + sigma0 V: no negative eigenvalue on the skeleton, and exactly
   // the 3 zero modes of the rigid translations.
-  const Hessian h = enthalpy_hessian(s, kept);
-  const Spectrum sp = spectrum(h.scaled);
+  const Spectrum sp = spectrum(enthalpy_hessian(s, kept));
   EXPECT_EQ(sp.negative, 0) << "lowest eigenvalue " << sp.lowest;
   EXPECT_EQ(sp.zero, 3);
 
@@ -426,7 +422,7 @@ TEST(StabilityCheck, SimpleCubicIsUnstableFccIsStable) {
     const std::size_t n = x.size();
     const State s = contact_state(std::move(x), std::vector<double>(n, radius), box, true, mat, sigma0);
     ASSERT_EQ(s.pairs.size(), n * (fcc ? 6 : 3));
-    const Spectrum sp = spectrum(enthalpy_hessian(s, skeleton(s)).scaled);
+    const Spectrum sp = spectrum(enthalpy_hessian(s, skeleton(s)));
     std::printf("[physics] %s: lowest eigenvalue %.3g, negative %d, zero %d\n", fcc ? "FCC" : "SC",
                 sp.lowest, sp.negative, sp.zero);
     if (fcc) {
