@@ -161,8 +161,8 @@ Eigen::MatrixXd enthalpy_hessian(const State& s, const std::vector<char>& kept) 
   for (const auto& c : s.pairs) {
     if (!kept[c.i] || !kept[c.j]) continue;
     Eigen::Vector3d n(c.l[0] / c.d, c.l[1] / c.d, c.l[2] / c.d);
-    const Eigen::Matrix3d k = c.kn * n * n.transpose() -
-                              c.fn / c.d * (Eigen::Matrix3d::Identity() - n * n.transpose());
+    const Eigen::Matrix3d p = Eigen::Matrix3d::Identity() - n * n.transpose();
+    const Eigen::Matrix3d k = c.kn * n * n.transpose() - c.fn / c.d * p;
     // Relative displacement u_j - u_i (+ diag(l) e in the cell): blocks B_x at dof offsets.
     std::array<int, 3> at{3 * index[c.i], 3 * index[c.j], b0};
     std::array<Eigen::Matrix3d, 3> b{-Eigen::Matrix3d::Identity(), Eigen::Matrix3d::Identity(),
@@ -226,8 +226,8 @@ Eigen::Matrix3d affine_stiffness(const State& s) {
   Eigen::Matrix3d k = Eigen::Matrix3d::Zero();
   for (const auto& c : s.pairs) {
     Eigen::Vector3d n(c.l[0] / c.d, c.l[1] / c.d, c.l[2] / c.d);
-    const Eigen::Matrix3d kc = c.kn * n * n.transpose() +
-                               (c.kt - c.fn / c.d) * (Eigen::Matrix3d::Identity() - n * n.transpose());
+    const Eigen::Matrix3d p = Eigen::Matrix3d::Identity() - n * n.transpose();
+    const Eigen::Matrix3d kc = c.kn * n * n.transpose() + (c.kt - c.fn / c.d) * p;
     const Eigen::Matrix3d dl = Eigen::Vector3d(c.l[0], c.l[1], c.l[2]).asDiagonal();
     k += dl * kc * dl;
   }
@@ -259,10 +259,11 @@ class PhysicsChecks : public ::testing::TestWithParam<Mixture> {};
 TEST_P(PhysicsChecks, PreparedStateObeysMechanics) {
   const Mixture mix = GetParam();
   const std::string dir = test::unique_temp_dir("tamp_physics").string();
-  const ResultData res = prepare(
-      dir + "/run.h5", {"sample.particles=" + std::to_string(mix.particles), "sample.psr=" + std::to_string(mix.psr),
-            "sample.fines_content=" + std::to_string(mix.fc),
-            std::string("sample.boundary=\"") + mix.boundary + "\""});
+  const ResultData res = prepare(dir + "/run.h5",
+                                 {"sample.particles=" + std::to_string(mix.particles),
+                                  "sample.psr=" + std::to_string(mix.psr),
+                                  "sample.fines_content=" + std::to_string(mix.fc),
+                                  std::string("sample.boundary=\"") + mix.boundary + "\""});
   const Config cfg = parse_config(res.config_text, dir + " (config)");
   ASSERT_TRUE(res.prepared_box.stored);
   const State s = prepared_state(res, cfg);
@@ -318,8 +319,9 @@ TEST_P(PhysicsChecks, PreparedStateObeysMechanics) {
   EXPECT_EQ(sp.zero, 3);
 
   // 4. G0 between bounds. The probe's solution q minimises q^T K q / 2 over its free dofs at
-  // the prescribed axial strain, and q^T K q = V d_sigma1 d_eps1 = 2 V G0 gamma d_eps1, so any
-  // affine trial with the same d_eps1 bounds it: G0 <= min over (e_x, e_y) of
+  // the prescribed axial strain, and q^T K q = V d_sigma1 d_eps1 = 2 V G0 gamma d_eps1 (up to
+  // terms in sigma_zz - sigma0, within the stress tolerance: at most tolerance x sigma0 / G0 of
+  // it, 1e-6), so any affine trial with the same d_eps1 bounds it: G0 <= min over (e_x, e_y) of
   // e^T K_ee e / (2 V gamma d_eps1). The lower bound is G0 > 0 only (a stable skeleton): no
   // statically admissible force field is built here, and the geometric term makes the
   // contacts' stiffness indefinite, so a series-spring (Reuss) sum is no bound.
@@ -346,7 +348,8 @@ INSTANTIATE_TEST_SUITE_P(
                       Mixture{"psr2_fc30", 2.0, 0.3, 300, "periodic"},
                       Mixture{"psr3_fc50", 3.0, 0.5, 500, "walls"},
                       Mixture{"psr3_fc50", 3.0, 0.5, 500, "periodic"},
-                      Mixture{"fc0", 2.0, 0.0, 300, "walls"}, Mixture{"fc0", 2.0, 0.0, 300, "periodic"}),
+                      Mixture{"fc0", 2.0, 0.0, 300, "walls"},
+                      Mixture{"fc0", 2.0, 0.0, 300, "periodic"}),
     [](const auto& info) { return std::string(info.param.name) + "_" + info.param.boundary; });
 
 // FC 0 and FC 100 % of one PSR are one mixture at two scales: every sphere of FC 100 % is a
@@ -379,8 +382,9 @@ TEST(FcZeroAndFcHundred, OnePackingAtTwoScalesGivesOneG0) {
     for (double r : res.radius) p.r.push_back(f * r);
     const std::string packing = dir + "/scaled" + std::to_string(k) + ".txt";
     write_packing(packing, p);
-    const ResultData run = prepare(dir + "/scaled" + std::to_string(k) + ".h5", {"sample.packing=\"" + packing + "\"",
-                                                  "sample.boundary=\"periodic\""});
+    const ResultData run = prepare(dir + "/scaled" + std::to_string(k) + ".h5",
+                                   {"sample.packing=\"" + packing + "\"",
+                                    "sample.boundary=\"periodic\""});
     g0[k] = scalar(run, "G0"), e[k] = scalar(run, "void_ratio"), steps[k] = scalar(run, "steps");
   }
   std::printf("[physics] G0 %.15g / %.15g Pa (%.3g), e %.15g / %.15g, steps %g / %g\n", g0[0],
@@ -410,9 +414,9 @@ TEST(StabilityCheck, SimpleCubicIsUnstableFccIsStable) {
     }
     const double c = fcc ? std::sqrt(2.0) * d : d;
     std::vector<std::array<double, 3>> x;
-    const std::vector<std::array<double, 3>> basis =
-        fcc ? std::vector<std::array<double, 3>>{{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}}
-            : std::vector<std::array<double, 3>>{{0, 0, 0}};
+    using Sites = std::vector<std::array<double, 3>>;
+    const Sites basis = fcc ? Sites{{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}}
+                            : Sites{{0, 0, 0}};
     for (int i = 0; i < cells; ++i)
       for (int j = 0; j < cells; ++j)
         for (int k = 0; k < cells; ++k)
@@ -420,7 +424,8 @@ TEST(StabilityCheck, SimpleCubicIsUnstableFccIsStable) {
     StateBox box;
     box.length = {cells * c, cells * c, cells * c};
     const std::size_t n = x.size();
-    const State s = contact_state(std::move(x), std::vector<double>(n, radius), box, true, mat, sigma0);
+    const State s =
+        contact_state(std::move(x), std::vector<double>(n, radius), box, true, mat, sigma0);
     ASSERT_EQ(s.pairs.size(), n * (fcc ? 6 : 3));
     const Spectrum sp = spectrum(enthalpy_hessian(s, skeleton(s)));
     std::printf("[physics] %s: lowest eigenvalue %.3g, negative %d, zero %d\n", fcc ? "FCC" : "SC",
@@ -460,7 +465,8 @@ TEST(FcZeroAndFcHundred, GeneratedSamplesAgreeWithinSeedScatter) {
   }
   const double pooled = std::sqrt(0.5 * (var[0] + var[1]) * 2.0 / seeds);
   const double t = (mean[1] - mean[0]) / pooled;
-  std::printf("[physics] FC 0: G0 %.5g +- %.3g MPa, FC 100: %.5g +- %.3g MPa (seeds 1-%d), t %.3f\n",
+  std::printf("[physics] FC 0: G0 %.5g +- %.3g MPa, FC 100: %.5g +- %.3g MPa (seeds 1-%d), "
+              "t %.3f\n",
               mean[0] / 1e6, std::sqrt(var[0]) / 1e6, mean[1] / 1e6, std::sqrt(var[1]) / 1e6,
               seeds, t);
   EXPECT_LT(std::fabs(t), 5.959);
