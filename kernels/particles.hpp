@@ -9,6 +9,15 @@
 
 namespace tamp {
 
+// A solid sphere of radius r (m): mass rho (4/3) pi r^3 and moment of inertia (2/5) m r^2,
+// each rounded left to right as written (the mass is not rho times sphere_volume's rounding).
+inline double sphere_mass_coefficient(double density) { return density * 4.0 / 3.0 * M_PI; }
+inline double sphere_mass(double r, double density) {
+  return sphere_mass_coefficient(density) * r * r * r;
+}
+inline double sphere_inertia(double mass, double r) { return 0.4 * mass * r * r; }
+inline double sphere_volume(double r) { return 4.0 / 3.0 * M_PI * r * r * r; }
+
 struct ParticleStore {
   std::int64_t n = 0;
   AlignedVector<double> x, y, z;        // position, m
@@ -34,9 +43,9 @@ struct ParticleStore {
   // Sets radius, mass and inertia of a solid sphere of the given density.
   void set_sphere(std::int64_t i, double r, double density) {
     radius[i] = r;
-    const double m = density * 4.0 / 3.0 * M_PI * r * r * r;
+    const double m = sphere_mass(r, density);
     inv_mass[i] = 1.0 / m;
-    inv_inertia[i] = 1.0 / (0.4 * m * r * r);
+    inv_inertia[i] = 1.0 / sphere_inertia(m, r);
   }
 
   // New order: element k of the store becomes old element perm[k].

@@ -59,10 +59,7 @@ ContactCounts contact_counts(const Scene& s) {
 
 SampleState sample_state(const Scene& s) {
   SampleState st;
-  for (std::int64_t i = 0; i < s.ps.n; ++i) {
-    const double r = s.ps.radius[i];
-    st.solid_volume += 4.0 / 3.0 * M_PI * r * r * r;
-  }
+  for (std::int64_t i = 0; i < s.ps.n; ++i) st.solid_volume += sphere_volume(s.ps.radius[i]);
   st.box_volume = s.volume();
   st.void_ratio = st.box_volume / st.solid_volume - 1.0;
   if (s.has_walls) {

@@ -188,11 +188,11 @@ double reference_time_step(const Scene& s, double reference_stress) {
   // The lightest sphere with six contacts to a coarse neighbour (R* ~ r) under a contact force
   // of 4 sigma (2 r)^2: a floor on the stiffness that a sample at this stress will reach.
   const double rmin = min_radius(s);
-  double r = rmin, m = s.density * 4.0 / 3.0 * M_PI * rmin * rmin * rmin;
+  double r = rmin, m = sphere_mass(rmin, s.density);
   if (s.stiffness_masses) {
     // Every sphere has the largest one's period (set_inertia): its true mass, its stiffness.
     for (std::int64_t i = 0; i < s.ps.n; ++i) r = std::max(r, s.ps.radius[i]);
-    m = s.density * 4.0 / 3.0 * M_PI * r * r * r;
+    m = sphere_mass(r, s.density);
   } else if (s.mass_scaling > 1.0) {
     // Density scaling (set_inertia): every sphere up to rmin cbrt(f) weighs f m(rmin), and the
     // largest of them is the stiffest at that mass (this stiffness grows as r).
@@ -206,7 +206,7 @@ double reference_time_step(const Scene& s, double reference_stress) {
   double k = hertz_normal_stiffness(s.material, r, ov);
   if (s.tangential()) k += mindlin_tangential_stiffness(s.material, r, ov);
   double dt = std::sqrt(m / (6.0 * k));
-  if (s.tangential()) dt = std::min(dt, std::sqrt(0.4 * m * r * r / (6.0 * k * r * r)));
+  if (s.tangential()) dt = std::min(dt, std::sqrt(sphere_inertia(m, r) / (6.0 * k * r * r)));
   return dt;
 }
 
@@ -621,6 +621,7 @@ void ProbeStage::begin(Scene& s) {
       const double ov = s.ps.radius[i] + s.ps.radius[j] - d;
       sum += hertz_normal_stiffness(s.material, effective_radius(s.ps.radius[i], s.ps.radius[j]), ov) * d * d;
     }
+    // pow(r, 3), not sphere_volume's r r r: a different rounding, and this sum sets the rate.
     for (std::int64_t i = 0; i < s.ps.n; ++i) solid += 4.0 / 3.0 * M_PI * std::pow(s.ps.radius[i], 3);
     const double V = s.volume();
     const double c11 = sum / V / 5.0, rho_bulk = s.density * solid / V;

@@ -121,7 +121,7 @@ Built build_scene(const Config& cfg) {
     s.domain.length = box;
     const double rmax = *std::max_element(r.begin(), r.end());
     double solid = 0.0;
-    for (double ri : r) solid += 4.0 / 3.0 * M_PI * ri * ri * ri;
+    for (double ri : r) solid += sphere_volume(ri);
     const double densest = std::min({box[0], box[1], box[2]}) *
                            std::cbrt(solid / (box[0] * box[1] * box[2]) / 0.74);
     const double need = 2.0 * (2.0 * rmax + s.skin);

@@ -820,15 +820,16 @@ void set_inertia(Scene& s, double mass_scaling, bool stiffness) {
   double rmin = 1e300, rmax = 0.0;
   for (std::int64_t i = 0; i < ps.n; ++i)
     rmin = std::min(rmin, ps.radius[i]), rmax = std::max(rmax, ps.radius[i]);
-  const double floor = mass_scaling * s.density * 4.0 / 3.0 * M_PI * rmin * rmin * rmin;
-  const double per_radius = s.density * 4.0 / 3.0 * M_PI * rmax * rmax;  // kg/m
+  // Density scaling: the lightest sphere at mass_scaling times the density.
+  const double floor = sphere_mass(rmin, mass_scaling * s.density);
+  const double per_radius = sphere_mass_coefficient(s.density) * rmax * rmax;  // kg/m
   for (std::int64_t i = 0; i < ps.n; ++i) {
     const double r = ps.radius[i];
     ps.set_sphere(i, r, s.density);
     const double m = stiffness ? per_radius * r : floor;
     if ((stiffness || mass_scaling > 1.0) && 1.0 / ps.inv_mass[i] < m) {
       ps.inv_mass[i] = 1.0 / m;
-      ps.inv_inertia[i] = 1.0 / (0.4 * m * r * r);
+      ps.inv_inertia[i] = 1.0 / sphere_inertia(m, r);
     }
   }
   s.mass_scaling = stiffness ? 1.0 : mass_scaling;

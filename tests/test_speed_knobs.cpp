@@ -27,8 +27,6 @@ using namespace tamp;
 
 namespace {
 
-double sphere_mass(double r, double density) { return density * 4.0 / 3.0 * M_PI * r * r * r; }
-
 // Four spheres of radii 1, 1.5, 3 and 4 mm, far apart.
 Scene four_spheres() {
   Scene s = test::empty_scene(4, true, 1.0);
