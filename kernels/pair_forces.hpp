@@ -87,7 +87,7 @@ void pair_forces_range(std::int64_t p_begin, std::int64_t p_end, const PairList&
   double *sx = st.sx.data(), *sy = st.sy.data(), *sz = st.sz.data();
   const MinImage box(domain);
   const double cn = mat.normal_prefactor(), ct = mat.tangential_prefactor();
-  const double two_estar = 2.0 * mat.effective_modulus(), mu = mat.friction;
+  const double two_estar = mat.stiffness_prefactor(), mu = mat.friction;
   const double beta_n = mat.normal_damping, beta_t = mat.tangential_damping;
   const std::int64_t n = ps.n;
   [[maybe_unused]] const std::int64_t nv = (Model::tangential || Viscous) ? n : 0;  // velocities read
@@ -120,16 +120,15 @@ void pair_forces_range(std::int64_t p_begin, std::int64_t p_end, const PairList&
     const double d = std::sqrt(d2), inv_d = 1.0 / d;
     const double nx = dx * inv_d, ny = dy * inv_d, nz = dz * inv_d;  // from i to j
     const double overlap = rsum - d;
-    const double reff = r[i] * r[j] / rsum;
-    const double sq = std::sqrt(reff * overlap);
-    const double fe = cn * sq * overlap;  // elastic normal force
+    const double sq = law::contact_radius(law::effective_radius(r[i], r[j]), overlap);
+    const double fe = law::normal_force(cn, sq, overlap);  // elastic normal force
     double fn = fe;
     double m_eff = 0.0;
     if constexpr (Viscous) m_eff = 1.0 / (im[i] + im[j]);
     if constexpr (Viscous) {
       double vn = (vx[j] - vx[i]) * nx + (vy[j] - vy[i]) * ny + (vz[j] - vz[i]) * nz;
       if (box.deforming) vn += box.ex * dx * nx + box.ey * dy * ny + box.ez * dz * nz;
-      fn -= 2.0 * beta_n * std::sqrt(m_eff * two_estar * sq) * vn;  // approaching: vn < 0
+      fn -= law::dashpot(beta_n, m_eff * two_estar * sq) * vn;  // approaching: vn < 0
     }
     double Fx = -fn * nx, Fy = -fn * ny, Fz = -fn * nz;
     if constexpr (Model::tangential) {
@@ -149,40 +148,16 @@ void pair_forces_range(std::int64_t p_begin, std::int64_t p_end, const PairList&
       ux -= un * nx;
       uy -= un * ny;
       uz -= un * nz;
-      // Rotate the stored spring into the current tangent plane, keeping its magnitude.
       double s_x = sx[p], s_y = sy[p], s_z = sz[p];
-      const double old2 = s_x * s_x + s_y * s_y + s_z * s_z;
-      const double sn = s_x * nx + s_y * ny + s_z * nz;
-      s_x -= sn * nx;
-      s_y -= sn * ny;
-      s_z -= sn * nz;
-      const double new2 = s_x * s_x + s_y * s_y + s_z * s_z;
-      if (new2 > 0.0) {
-        const double scale = std::sqrt(old2 / new2);
-        s_x *= scale;
-        s_y *= scale;
-        s_z *= scale;
-      }
-      const double kt_dt = ct * sq * dt;
-      s_x += kt_dt * ux;
-      s_y += kt_dt * uy;
-      s_z += kt_dt * uz;
-      if constexpr (Model::sliding) {
-        const double cap = mu * fe;
-        const double s2 = s_x * s_x + s_y * s_y + s_z * s_z;
-        if (s2 > cap * cap) {
-          const double scale = cap / std::sqrt(s2);
-          s_x *= scale;
-          s_y *= scale;
-          s_z *= scale;
-        }
-      }
+      law::tangential_spring(s_x, s_y, s_z, nx, ny, nz, law::tangential_stiffness(ct, sq) * dt,
+                             ux, uy, uz);
+      if constexpr (Model::sliding) law::coulomb_cap(s_x, s_y, s_z, mu, fe);
       sx[p] = s_x;
       sy[p] = s_y;
       sz[p] = s_z;
       double ftx = s_x, fty = s_y, ftz = s_z;
       if constexpr (Viscous) {
-        const double c = 2.0 * beta_t * std::sqrt(m_eff * ct * sq);
+        const double c = law::dashpot(beta_t, m_eff * ct * sq);
         ftx += c * ux;
         fty += c * uy;
         ftz += c * uz;

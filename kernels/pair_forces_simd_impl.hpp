@@ -141,9 +141,8 @@ struct BlockKernel {
     const B d = xsimd::sqrt(d2), inv_d = one / d;
     const B nx = dx * inv_d, ny = dy * inv_d, nz = dz * inv_d;
     const B overlap = rsum - d;
-    const B reff = ri * rj / rsum;
-    const B sq = xsimd::sqrt(reff * overlap);
-    const B fe = cn * sq * overlap;
+    const B sq = law::contact_radius(law::effective_radius(ri, rj), overlap);
+    const B fe = law::normal_force(cn, sq, overlap);
     B Fx = -fe * nx, Fy = -fe * ny, Fz = -fe * nz;
     if constexpr (Model::tangential) {
       const B ci = ri - half * overlap, cj = rj - half * overlap;
@@ -163,28 +162,9 @@ struct BlockKernel {
       uz = uz - un * nz;
       B s_x = B::load_aligned(sx + p), s_y = B::load_aligned(sy + p),
         s_z = B::load_aligned(sz + p);
-      const B old2 = s_x * s_x + s_y * s_y + s_z * s_z;
-      const B sn = s_x * nx + s_y * ny + s_z * nz;
-      s_x = s_x - sn * nx;
-      s_y = s_y - sn * ny;
-      s_z = s_z - sn * nz;
-      const B new2 = s_x * s_x + s_y * s_y + s_z * s_z;
-      const B scale = xsimd::select(new2 > zero, xsimd::sqrt(old2 / new2), one);
-      s_x = s_x * scale;
-      s_y = s_y * scale;
-      s_z = s_z * scale;
-      const B kt_dt = ct * sq * dtb;
-      s_x = s_x + kt_dt * ux;
-      s_y = s_y + kt_dt * uy;
-      s_z = s_z + kt_dt * uz;
-      if constexpr (Model::sliding) {
-        const B cap = mu * fe;
-        const B s2 = s_x * s_x + s_y * s_y + s_z * s_z;
-        const B cscale = xsimd::select(s2 > cap * cap, cap / xsimd::sqrt(s2), one);
-        s_x = s_x * cscale;
-        s_y = s_y * cscale;
-        s_z = s_z * cscale;
-      }
+      law::tangential_spring(s_x, s_y, s_z, nx, ny, nz, law::tangential_stiffness(ct, sq) * dtb,
+                             ux, uy, uz);
+      if constexpr (Model::sliding) law::coulomb_cap(s_x, s_y, s_z, mu, fe);
       s_x = xsimd::select(touching, s_x, zero);
       s_y = xsimd::select(touching, s_y, zero);
       s_z = xsimd::select(touching, s_z, zero);

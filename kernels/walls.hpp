@@ -65,13 +65,13 @@ struct WallView {
       const double overlap = r[i] - gap;
       double fe = 0.0;
       if (overlap > 0.0) {
-        const double sq = std::sqrt(r[i] * overlap);
-        fe = cn * sq * overlap;
+        const double sq = law::contact_radius(r[i], overlap);  // R* = R
+        fe = law::normal_force(cn, sq, overlap);
         double fw = fe;
         if constexpr (Viscous) {
           const double va = a == 0 ? vx[i] : (a == 1 ? vy[i] : vz[i]);
           const double vn = sign * (va - wvel[wk]);  // > 0: moving away
-          fw -= 2.0 * beta * std::sqrt(two_estar * sq / im[i]) * vn;
+          fw -= law::dashpot(beta, law::normal_stiffness(two_estar, sq) / im[i]) * vn;
         }
         f[a] += sign * fw;
       }
@@ -100,7 +100,7 @@ void wall_forces(const AlignedVector<std::int32_t>& cand, const AlignedVector<st
   double *fx = ps.fx.data(), *fy = ps.fy.data(), *fz = ps.fz.data();
   const double* r = ps.radius.data();
   const double* im = ps.inv_mass.data();
-  const double cn = mat.normal_prefactor(), two_estar = 2.0 * mat.effective_modulus();
+  const double cn = mat.normal_prefactor(), two_estar = mat.stiffness_prefactor();
   const double beta = mat.normal_damping;
   [[maybe_unused]] const std::int64_t nv = Viscous ? n : 0;
   double wpos[6], wvel[6];  // plain copies: a target region maps them by value
@@ -132,7 +132,7 @@ void wall_forces_range(const AlignedVector<std::int32_t>& cand,
   const WallView v{c,         mask.data(), ps.x.data(),  ps.y.data(),  ps.z.data(),
                    ps.vx.data(), ps.vy.data(), ps.vz.data(), ps.radius.data(), ps.inv_mass.data(),
                    ps.fx.data(), ps.fy.data(), ps.fz.data(), wall_fn,      wall_gap,
-                   wpos,      wvel,        mat.normal_prefactor(), 2.0 * mat.effective_modulus(),
+                   wpos,      wvel,        mat.normal_prefactor(), mat.stiffness_prefactor(),
                    mat.normal_damping};
   for (std::int64_t k = k0; k < k1; ++k) v.contact<Viscous>(k);
 }

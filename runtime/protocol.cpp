@@ -83,12 +83,11 @@ std::array<double, 6> wall_stresses(const Scene& s) {
 
 std::array<double, 6> wall_stiffness(const Scene& s) {
   std::array<double, 6> k{};
-  const double two_estar = 2.0 * s.material.effective_modulus();
   for (std::size_t c = 0; c < s.wall_cand.size(); ++c) {
     const double r = s.ps.radius[s.wall_cand[c]];
     for (int w = 0; w < 6; ++w) {
       const double ov = r - s.wall_gap[6 * c + w];
-      if (ov > 0.0) k[w] += two_estar * std::sqrt(r * ov);
+      if (ov > 0.0) k[w] += hertz_normal_stiffness(s.material, r, ov);
     }
   }
   return k;

@@ -671,7 +671,6 @@ double kinetic_energy(const Scene& s) {
 }
 
 double elastic_energy(const Scene& s) {
-  // Hertz: U = (2/5) Fn delta; tangential spring: |Ft|^2 / (2 kt).
   const ParticleStore& ps = s.ps;
   const MinImage box(s.domain);
   const HertzMaterial& m = s.material;
@@ -681,12 +680,10 @@ double elastic_energy(const Scene& s) {
     const double ov = ps.radius[i] + ps.radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz);
     if (ov <= 0.0) return 0.0;
     const double reff = effective_radius(ps.radius[i], ps.radius[j]);
-    double u = 0.4 * hertz_normal_force(m, reff, ov) * ov;
-    if (s.tangential() && !s.state.sx.empty()) {
-      const double kt = mindlin_tangential_stiffness(m, reff, ov);
-      u += 0.5 * (s.state.sx[p] * s.state.sx[p] + s.state.sy[p] * s.state.sy[p] +
-                  s.state.sz[p] * s.state.sz[p]) / kt;
-    }
+    double u = law::normal_energy(hertz_normal_force(m, reff, ov), ov);
+    if (s.tangential() && !s.state.sx.empty())
+      u += law::spring_energy(s.state.sx[p], s.state.sy[p], s.state.sz[p],
+                              mindlin_tangential_stiffness(m, reff, ov));
     return u;
   });
   if (s.has_walls) {
@@ -699,7 +696,7 @@ double elastic_energy(const Scene& s) {
         const double pos = a == 0 ? ps.x[i] : (a == 1 ? ps.y[i] : ps.z[i]);
         const double gap = (w % 2 == 0 ? 1.0 : -1.0) * (pos - s.walls.position[w]);
         const double ov = ps.radius[i] - gap;
-        if (ov > 0.0) u += 0.4 * hertz_normal_force(m, ps.radius[i], ov) * ov;
+        if (ov > 0.0) u += law::normal_energy(hertz_normal_force(m, ps.radius[i], ov), ov);
       }
       return u;
     });
