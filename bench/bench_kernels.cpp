@@ -82,8 +82,7 @@ BENCHMARK(BM_NearListFilter)->Unit(benchmark::kMillisecond);
 template <class Model>
 void BM_PairForces(benchmark::State& st) {
   Scene s = mixture_scene(20000, 2.0);
-  s.set_model(std::is_same_v<Model, Frictionless> ? ContactModel::Frictionless
-                                                  : ContactModel::MindlinNoSlip);
+  s.set_model(Model::model);
   s.dt = 1e-8;
   s.rebuild();
   for (auto _ : st) {
@@ -178,8 +177,7 @@ void BM_PairForcesIsa(benchmark::State& st) {
     return;
   }
   Scene s = mixture_scene(20000, 2.0);
-  s.set_model(std::is_same_v<Model, Frictionless> ? ContactModel::Frictionless
-                                                  : ContactModel::MindlinNoSlip);
+  s.set_model(Model::model);
   s.dt = 1e-8;
   s.rebuild();
   for (auto _ : st) {

@@ -1,5 +1,5 @@
-// Pair force kernels, one per contact model, chosen at compile time. Each pays only for what
-// it models: Frictionless has no tangential state, torques or rotation.
+// Pair force kernels, one per contact model (contact_models.hpp), chosen at compile time. Each
+// pays only for what it models: Frictionless has no tangential state, torques or rotation.
 //
 // Time levels (central difference, PFC): positions are at step n, velocities at n - 1/2.
 // The tangential increment uses v(n-1/2) dt, which is exactly the relative displacement of
@@ -12,24 +12,12 @@
 
 #include "aligned.hpp"
 #include "contact_law.hpp"
+#include "contact_models.hpp"
 #include "pair_list.hpp"
 #include "parallel.hpp"
 #include "particles.hpp"
 
 namespace tamp {
-
-struct Frictionless {
-  static constexpr bool tangential = false, sliding = false;
-  static constexpr const char* name = "frictionless";
-};
-struct MindlinSliding {
-  static constexpr bool tangential = true, sliding = true;
-  static constexpr const char* name = "mindlin_sliding";
-};
-struct MindlinNoSlip {
-  static constexpr bool tangential = true, sliding = false;
-  static constexpr const char* name = "mindlin_noslip";
-};
 
 // Per-pair state and outputs, aligned with the pair list.
 struct PairState {

@@ -211,8 +211,9 @@ void pair_forces_blocks_range(const PairList& list, const ParticleStore& ps,
 }  // namespace tamp::simd_detail
 
 // Explicit instantiations for one architecture, in that architecture's translation unit:
-// fn_name (whole list), fn_name##_range (blocks of one fused-gather chunk) and fn_name##_lanes.
-#define TAMP_SIMD_INSTANTIATE_MODEL(Arch, fn_name, Model)                                     \
+// fn_name (whole list), fn_name##_range (blocks of one fused-gather chunk) and fn_name##_lanes,
+// for every model of TAMP_CONTACT_MODELS.
+#define TAMP_SIMD_INSTANTIATE_MODEL(Model, name, tangential, sliding, Arch, fn_name)          \
   template std::int64_t fn_name<Model>(const PairList&, const ParticleStore&, const Domain&, \
                                        const HertzMaterial&, double, PairState&);            \
   template void fn_name##_range<Model>(const PairList&, const ParticleStore&, const Domain&, \
@@ -235,7 +236,5 @@ void pair_forces_blocks_range(const PairList& list, const ParticleStore& ps,
   std::int64_t fn_name##_lanes() {                                                            \
     return static_cast<std::int64_t>(xsimd::batch<double, Arch>::size);                       \
   }                                                                                           \
-  TAMP_SIMD_INSTANTIATE_MODEL(Arch, fn_name, Frictionless)                                    \
-  TAMP_SIMD_INSTANTIATE_MODEL(Arch, fn_name, MindlinSliding)                                  \
-  TAMP_SIMD_INSTANTIATE_MODEL(Arch, fn_name, MindlinNoSlip)                                   \
+  TAMP_CONTACT_MODELS(TAMP_SIMD_INSTANTIATE_MODEL, Arch, fn_name)                             \
   }

@@ -104,24 +104,15 @@ void pair_forces_simd_range(const PairList& l, const ParticleStore& ps, const Do
   }
 }
 
-#define TAMP_SIMD_RANGE(Model)                                                            \
-  template void pair_forces_simd_range<Model>(const PairList&, const ParticleStore&,     \
-                                              const Domain&, const HertzMaterial&, double, \
-                                              PairState&, std::int64_t, std::int64_t,     \
-                                              double* const*, std::int64_t, const char*);
-TAMP_SIMD_RANGE(Frictionless)
-TAMP_SIMD_RANGE(MindlinSliding)
-TAMP_SIMD_RANGE(MindlinNoSlip)
-#undef TAMP_SIMD_RANGE
-
-template std::int64_t pair_forces_simd<Frictionless>(const PairList&, const ParticleStore&,
-                                                     const Domain&, const HertzMaterial&,
-                                                     double, PairState&, const char*);
-template std::int64_t pair_forces_simd<MindlinSliding>(const PairList&, const ParticleStore&,
-                                                       const Domain&, const HertzMaterial&,
-                                                       double, PairState&, const char*);
-template std::int64_t pair_forces_simd<MindlinNoSlip>(const PairList&, const ParticleStore&,
-                                                      const Domain&, const HertzMaterial&,
-                                                      double, PairState&, const char*);
+#define TAMP_SIMD_MODEL(Model, ...)                                                          \
+  template void pair_forces_simd_range<Model>(const PairList&, const ParticleStore&,        \
+                                              const Domain&, const HertzMaterial&, double,  \
+                                              PairState&, std::int64_t, std::int64_t,      \
+                                              double* const*, std::int64_t, const char*);  \
+  template std::int64_t pair_forces_simd<Model>(const PairList&, const ParticleStore&,      \
+                                                const Domain&, const HertzMaterial&, double, \
+                                                PairState&, const char*);
+TAMP_CONTACT_MODELS(TAMP_SIMD_MODEL)
+#undef TAMP_SIMD_MODEL
 
 }  // namespace tamp

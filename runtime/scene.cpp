@@ -14,15 +14,6 @@
 
 namespace tamp {
 
-const char* model_name(ContactModel m) {
-  switch (m) {
-    case ContactModel::Frictionless: return "frictionless";
-    case ContactModel::MindlinSliding: return "mindlin_sliding";
-    case ContactModel::MindlinNoSlip: return "mindlin_noslip";
-  }
-  return "?";
-}
-
 namespace {
 struct History {
   std::uint64_t key;
@@ -432,7 +423,7 @@ void Scene::io(StateIO& a) {
   }
   int m = static_cast<int>(model);
   a("model", m);
-  if (m < 0 || m > static_cast<int>(ContactModel::MindlinNoSlip))
+  if (m < 0 || m >= static_cast<int>(kContactModels.size()))
     throw std::runtime_error("checkpoint: unknown contact model " + std::to_string(m));
   model = static_cast<ContactModel>(m);
   a("rotation", rotation);
@@ -572,18 +563,9 @@ void Scene::compute_forces() { forces(false); }
 bool Scene::forces(bool integrate, const double* const* motion_ref) {
   const bool visc = material.normal_damping > 0.0 || material.tangential_damping > 0.0;
   double* const slots = integrate && motion_ref ? step_d2_slots_.data() : nullptr;
-  bool fused = false;
-  switch (model) {
-    case ContactModel::Frictionless:
-      fused = pair_forces_for<Frictionless>(*this, visc, state, integrate, motion_ref, slots);
-      break;
-    case ContactModel::MindlinSliding:
-      fused = pair_forces_for<MindlinSliding>(*this, visc, state, integrate, motion_ref, slots);
-      break;
-    case ContactModel::MindlinNoSlip:
-      fused = pair_forces_for<MindlinNoSlip>(*this, visc, state, integrate, motion_ref, slots);
-      break;
-  }
+  const bool fused = with_model(model, [&](auto tag) {
+    return pair_forces_for<decltype(tag)>(*this, visc, state, integrate, motion_ref, slots);
+  });
   if (has_walls && !wall_cand.empty() && !fused) {
     if (visc)
       wall_forces<true>(wall_cand, wall_mask, walls, material, ps, wall_fn.data(), wall_gap.data());

@@ -16,9 +16,6 @@
 
 namespace tamp {
 
-enum class ContactModel { Frictionless, MindlinSliding, MindlinNoSlip };
-const char* model_name(ContactModel m);
-
 using Mat3 = std::array<std::array<double, 3>, 3>;
 
 // Thrown by the stability guard; the message names the likely cause.

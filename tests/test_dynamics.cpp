@@ -789,9 +789,7 @@ TEST_P(SimdVsScalar, BitwiseIdenticalStateAfterSteps) {
       << "SIMD path: " << simd_arch_name(isa);
 }
 INSTANTIATE_TEST_SUITE_P(Models, SimdVsScalar,
-                         ::testing::Combine(::testing::Values(ContactModel::Frictionless,
-                                                              ContactModel::MindlinSliding,
-                                                              ContactModel::MindlinNoSlip),
+                         ::testing::Combine(::testing::ValuesIn(kContactModels),
                                             ::testing::Bool(),
                                             ::testing::Values("sse2", "avx2", "avx512f")));
 
