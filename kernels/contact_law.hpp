@@ -35,11 +35,8 @@ struct HertzMaterial {
 namespace law {
 using std::sqrt;  // for double; a batch's comes from its own namespace
 
-// c ? a : b lane by lane; a batch takes xsimd::select.
-inline double select(bool c, double a, double b) { return c ? a : b; }
-
-// x, y, z *= f() where c holds. For double a branch, f evaluated only there; for a batch on
-// every lane, times 1 where c fails: the same values.
+// x, y, z *= f() where c holds. For double a branch, f evaluated only there; for a batch
+// (xsimd::select) on every lane, times 1 where c fails: the same values.
 template <class T, class C, class F>
 inline void scale_where(const C& c, F&& f, T& x, T& y, T& z) {
   if constexpr (std::is_same_v<T, double>) {
