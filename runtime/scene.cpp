@@ -14,15 +14,6 @@
 
 namespace tamp {
 
-const char* model_name(ContactModel m) {
-  switch (m) {
-    case ContactModel::Frictionless: return "frictionless";
-    case ContactModel::MindlinSliding: return "mindlin_sliding";
-    case ContactModel::MindlinNoSlip: return "mindlin_noslip";
-  }
-  return "?";
-}
-
 namespace {
 struct History {
   std::uint64_t key;
@@ -432,7 +423,7 @@ void Scene::io(StateIO& a) {
   }
   int m = static_cast<int>(model);
   a("model", m);
-  if (m < 0 || m > static_cast<int>(ContactModel::MindlinNoSlip))
+  if (m < 0 || m >= static_cast<int>(kContactModels.size()))
     throw std::runtime_error("checkpoint: unknown contact model " + std::to_string(m));
   model = static_cast<ContactModel>(m);
   a("rotation", rotation);
@@ -572,18 +563,9 @@ void Scene::compute_forces() { forces(false); }
 bool Scene::forces(bool integrate, const double* const* motion_ref) {
   const bool visc = material.normal_damping > 0.0 || material.tangential_damping > 0.0;
   double* const slots = integrate && motion_ref ? step_d2_slots_.data() : nullptr;
-  bool fused = false;
-  switch (model) {
-    case ContactModel::Frictionless:
-      fused = pair_forces_for<Frictionless>(*this, visc, state, integrate, motion_ref, slots);
-      break;
-    case ContactModel::MindlinSliding:
-      fused = pair_forces_for<MindlinSliding>(*this, visc, state, integrate, motion_ref, slots);
-      break;
-    case ContactModel::MindlinNoSlip:
-      fused = pair_forces_for<MindlinNoSlip>(*this, visc, state, integrate, motion_ref, slots);
-      break;
-  }
+  const bool fused = with_model(model, [&](auto tag) {
+    return pair_forces_for<decltype(tag)>(*this, visc, state, integrate, motion_ref, slots);
+  });
   if (has_walls && !wall_cand.empty() && !fused) {
     if (visc)
       wall_forces<true>(wall_cand, wall_mask, walls, material, ps, wall_fn.data(), wall_gap.data());
@@ -671,7 +653,6 @@ double kinetic_energy(const Scene& s) {
 }
 
 double elastic_energy(const Scene& s) {
-  // Hertz: U = (2/5) Fn delta; tangential spring: |Ft|^2 / (2 kt).
   const ParticleStore& ps = s.ps;
   const MinImage box(s.domain);
   const HertzMaterial& m = s.material;
@@ -681,12 +662,10 @@ double elastic_energy(const Scene& s) {
     const double ov = ps.radius[i] + ps.radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz);
     if (ov <= 0.0) return 0.0;
     const double reff = effective_radius(ps.radius[i], ps.radius[j]);
-    double u = 0.4 * hertz_normal_force(m, reff, ov) * ov;
-    if (s.tangential() && !s.state.sx.empty()) {
-      const double kt = mindlin_tangential_stiffness(m, reff, ov);
-      u += 0.5 * (s.state.sx[p] * s.state.sx[p] + s.state.sy[p] * s.state.sy[p] +
-                  s.state.sz[p] * s.state.sz[p]) / kt;
-    }
+    double u = law::normal_energy(hertz_normal_force(m, reff, ov), ov);
+    if (s.tangential() && !s.state.sx.empty())
+      u += law::spring_energy(s.state.sx[p], s.state.sy[p], s.state.sz[p],
+                              mindlin_tangential_stiffness(m, reff, ov));
     return u;
   });
   if (s.has_walls) {
@@ -699,7 +678,7 @@ double elastic_energy(const Scene& s) {
         const double pos = a == 0 ? ps.x[i] : (a == 1 ? ps.y[i] : ps.z[i]);
         const double gap = (w % 2 == 0 ? 1.0 : -1.0) * (pos - s.walls.position[w]);
         const double ov = ps.radius[i] - gap;
-        if (ov > 0.0) u += 0.4 * hertz_normal_force(m, ps.radius[i], ov) * ov;
+        if (ov > 0.0) u += law::normal_energy(hertz_normal_force(m, ps.radius[i], ov), ov);
       }
       return u;
     });
@@ -820,15 +799,16 @@ void set_inertia(Scene& s, double mass_scaling, bool stiffness) {
   double rmin = 1e300, rmax = 0.0;
   for (std::int64_t i = 0; i < ps.n; ++i)
     rmin = std::min(rmin, ps.radius[i]), rmax = std::max(rmax, ps.radius[i]);
-  const double floor = mass_scaling * s.density * 4.0 / 3.0 * M_PI * rmin * rmin * rmin;
-  const double per_radius = s.density * 4.0 / 3.0 * M_PI * rmax * rmax;  // kg/m
+  // Density scaling: the lightest sphere at mass_scaling times the density.
+  const double floor = sphere_mass(rmin, mass_scaling * s.density);
+  const double per_radius = sphere_mass_coefficient(s.density) * rmax * rmax;  // kg/m
   for (std::int64_t i = 0; i < ps.n; ++i) {
     const double r = ps.radius[i];
     ps.set_sphere(i, r, s.density);
     const double m = stiffness ? per_radius * r : floor;
     if ((stiffness || mass_scaling > 1.0) && 1.0 / ps.inv_mass[i] < m) {
       ps.inv_mass[i] = 1.0 / m;
-      ps.inv_inertia[i] = 1.0 / (0.4 * m * r * r);
+      ps.inv_inertia[i] = 1.0 / sphere_inertia(m, r);
     }
   }
   s.mass_scaling = stiffness ? 1.0 : mass_scaling;
