@@ -112,8 +112,10 @@ if(TAMP_TESTS)
     target_sources(tamp_tests PRIVATE apps/sanitizer_defaults.cpp)
   endif()
   target_link_libraries(tamp_tests PRIVATE tamp_runtime GTest::gtest GTest::gtest_main)
+  # TAMP_TOOLCHAIN: CliRegression compares bit for bit only under the stored result's compiler.
   target_compile_definitions(tamp_tests PRIVATE TAMP_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
-                             TAMP_BINARY="$<TARGET_FILE:tamp>")
+                             TAMP_BINARY="$<TARGET_FILE:tamp>"
+                             TAMP_TOOLCHAIN="${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION}")
   add_dependencies(tamp_tests tamp)
   # The offload build's executable for tests/test_offload.cpp (skipped when it is not there);
   # `tools/setup.sh --offload` (and so .ci/run) builds it at this default place.

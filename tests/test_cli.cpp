@@ -2,12 +2,14 @@
 // output file; a small mixture reproduces its stored results and is bitwise identical for 1
 // and 2 threads.
 #include <gtest/gtest.h>
+#include <gnu/libc-version.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -160,18 +162,23 @@ TEST(Cli, HelpAndVersionExitZero) {
 
 // Regression: a small mixture against its stored result (tests/data/: `_made_by_commit` names
 // the commit whose build stored it, `_reproduced_at_commit` the last one checked to give every
-// stored value bit for bit).
-// Same build and machine: the run is deterministic, so the numbers agree to rounding. Another
-// compiler or libm may change the last bits of the generated mixture, and the packing process
-// amplifies them into a different (statistically equivalent) sample. 2000 spheres (seeds 1-3
-// scatter by G0 2.3 %, e 1.3 %, CN_m 0.3 %): tolerances 5 %, 3 %, 1 %, about twice that.
-// 400 spheres (seeds 1-6: G0 5-7 %, e 1.4 %): G0 5 %, e 2 %, CN_m 5 %, tighter than the
-// scatter, so a change of the rebuild schedule or of the physics needs a new stored result.
+// stored value bit for bit, `_toolchain` the compiler and C library of that build).
+// With the stored toolchain the run is deterministic (no FMA contraction, the SIMD kernels give
+// the scalar bits), so every stored field must agree exactly: any change of the arithmetic, the
+// schedule or the physics fails here and needs a new stored result, said so in its commit.
+// Another compiler or libm may change the last bits of the generated mixture, and the packing
+// process amplifies them into a different, statistically equivalent sample; then only the
+// seed-scatter band is checked. 2000 spheres (seeds 1-3 scatter by G0 2.3 %, e 1.3 %, CN_m
+// 0.3 %): 5 %, 3 %, 1 %; 400 spheres (seeds 1-6: G0 5-7 %, e 1.4 %): G0 5 %, e 2 %, CN_m 5 %.
+// That band cannot see a bias of a few percent; tests/test_physics.cpp and LammpsCheck can.
 struct Golden {
   const char* config;
   const char* golden;
   double tol_g0, tol_e, tol_cn;
 };
+std::string toolchain() {
+  return std::string(TAMP_TOOLCHAIN) + ", glibc " + gnu_get_libc_version();
+}
 class CliRegression : public ::testing::TestWithParam<Golden> {};
 TEST_P(CliRegression, StoredResultAndThreadIndependence) {
   const Golden c = GetParam();
@@ -189,10 +196,26 @@ TEST_P(CliRegression, StoredResultAndThreadIndependence) {
     EXPECT_EQ(ja[k].dump(), jb[k].dump()) << k << ": 1 and 2 threads differ";
   std::ifstream gf(std::string(TAMP_SOURCE_DIR) + "/" + c.golden);
   auto g = nlohmann::json::parse(gf);
-  const std::string made = "stored by commit " + g["_made_by_commit"].get<std::string>();
-  EXPECT_NEAR(ja["G0"].get<double>() / g["G0"].get<double>(), 1.0, c.tol_g0) << made;
-  EXPECT_NEAR(ja["void_ratio"].get<double>() / g["void_ratio"].get<double>(), 1.0, c.tol_e) << made;
-  EXPECT_NEAR(ja["CN_m"].get<double>() / g["CN_m"].get<double>(), 1.0, c.tol_cn) << made;
+  const std::string made = "stored by commit " + g["_made_by_commit"].get<std::string>() +
+                           " with " + g["_toolchain"].get<std::string>();
+  if (g["_toolchain"].get<std::string>() == toolchain()) {
+    for (const auto& [k, v] : g.items()) {
+      if (k[0] == '_') continue;
+      ASSERT_TRUE(ja.contains(k)) << k;
+      if (v.is_number_integer())
+        EXPECT_EQ(ja[k].get<long long>(), v.get<long long>()) << k << ", " << made;
+      else
+        EXPECT_EQ(ja[k].get<double>(), v.get<double>())
+            << k << " = " << ja[k].dump() << ", stored " << v.dump() << ", " << made;
+    }
+  } else {
+    std::cout << "CliRegression: built with " << toolchain() << ", not the stored result's "
+              << g["_toolchain"].get<std::string>() << ": seed-scatter band only\n";
+    EXPECT_NEAR(ja["G0"].get<double>() / g["G0"].get<double>(), 1.0, c.tol_g0) << made;
+    EXPECT_NEAR(ja["void_ratio"].get<double>() / g["void_ratio"].get<double>(), 1.0, c.tol_e)
+        << made;
+    EXPECT_NEAR(ja["CN_m"].get<double>() / g["CN_m"].get<double>(), 1.0, c.tol_cn) << made;
+  }
   EXPECT_TRUE(ja["probe_quasi_static"].get<bool>());
   EXPECT_TRUE(fs::exists(h1));
   EXPECT_TRUE(fs::exists(fs::path(h1).replace_extension(".xdmf")));

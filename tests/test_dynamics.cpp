@@ -214,7 +214,7 @@ TEST_P(PairListVsBrute, SamePairsAtBuildAndAfterMoves) {
         for (std::int64_t p = s.list.row_start[a]; p < s.list.row_start[a + 1]; ++p) {
           ASSERT_EQ(s.list.pair_i[p], a);
           ASSERT_LT(s.list.pair_j[p], a);
-          if (p > s.list.row_start[a]) ASSERT_LT(s.list.pair_j[p - 1], s.list.pair_j[p]);
+          if (p > s.list.row_start[a]) { ASSERT_LT(s.list.pair_j[p - 1], s.list.pair_j[p]); }
         }
       // Move everything randomly (periodic particles may leave the box: rebuild wraps).
       std::mt19937_64 g(seed * 10 + round);
@@ -557,8 +557,8 @@ TEST(GatherParts, WeightedBoundariesSplitTheCost) {
     const double half = 0.5 * cost_before(c, n);
     EXPECT_GE(cost_before(c, b), half) << r1;
     EXPECT_LT(cost_before(c, b - 1), half) << r1;
-    if (r1 > 1.0) EXPECT_GT(b, mid);  // the costlier upper half gets fewer rows
-    if (r1 < 1.0) EXPECT_LT(b, mid);
+    if (r1 > 1.0) { EXPECT_GT(b, mid); }  // the costlier upper half gets fewer rows
+    if (r1 < 1.0) { EXPECT_LT(b, mid); }
     ASSERT_EQ(l.part_start.size(), 3u);
     EXPECT_EQ(l.part_start[0], 0);
     EXPECT_EQ(l.part_start[2], n);
@@ -612,7 +612,7 @@ TEST(GatherParts, ForeignSlicesTileThePartInPairOrder) {
         for (std::int64_t k = cut[u]; k < cut[u + 1]; ++k) {
           const std::int32_t j = l.pair_j[l.foreign[k]];
           EXPECT_TRUE(j >= split[u] && j < split[u + 1]) << T << " " << t << " " << u;
-          if (k > cut[u]) EXPECT_LT(l.foreign[k - 1], l.foreign[k]);  // pair order
+          if (k > cut[u]) { EXPECT_LT(l.foreign[k - 1], l.foreign[k]); }  // pair order
         }
         const double even = static_cast<double>(k1 - k0) / T;
         EXPECT_LE(std::fabs(static_cast<double>(cut[u + 1] - cut[u]) - even),
@@ -622,7 +622,7 @@ TEST(GatherParts, ForeignSlicesTileThePartInPairOrder) {
       std::sort(got.begin(), got.end());
       EXPECT_EQ(got, want) << T << " " << t;
     }
-    if (T > 1) EXPECT_GT(split_parts, 0) << T;  // some part's pairs are really shared
+    if (T > 1) { EXPECT_GT(split_parts, 0) << T; }  // some part's pairs are really shared
   }
 }
 
