@@ -9,6 +9,7 @@
 #include <bit>
 #include <chrono>
 #include <cmath>
+#include <memory>
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
@@ -264,6 +265,7 @@ struct ProbeInput {
 
 struct Solution {
   ProbeResult probe;
+  DrainedStiffness stiffness;
   std::int64_t dofs = 0, dofs_pinned = 0, negative_pivots = -1;
   long iterations = 0;
   double residual = 0.0;
@@ -352,6 +354,21 @@ Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::
       else f[np + a] -= h * dw[b];
     }
 
+  // The drained stiffness's two other load cases, on the same matrix: a lateral stress
+  // increment ds on the x or the y walls (cell: edges) with the axial walls (e_z) fixed. Its
+  // work ds A_x dL_x gives the x walls the generalised force -ds s_w A_x; the cell's edge
+  // strain e_x the force -ds V.
+  const double ds = p.confining_stress * p.shear_strain;
+  std::array<Vec, 2> f_lateral = {Vec::Zero(nfull), Vec::Zero(nfull)};
+  for (int a = 0; a < 2; ++a) {
+    if (cell) {
+      f_lateral[a][np + a] = -ds * L[0] * L[1] * L[2];
+    } else {
+      const double area = L[0] * L[1] * L[2] / L[a];
+      for (int w = 2 * a; w < 2 * a + 2; ++w) f_lateral[a][np + w] = -ds * outward(w) * area;
+    }
+  }
+
   // Particle DOFs with no stiffness at all decouple and carry nothing: fixed at zero.
   Vec diag = Vec::Zero(nfull);
   for (const auto& t : trip)
@@ -374,10 +391,9 @@ Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::
     else ++sol.dofs_pinned;
   sol.dofs = m;
   // Jacobi scaling S = diag(K)^-1/2 makes the units of forces and torques comparable.
-  Vec scale(m), b(m);
+  Vec scale(m);
   for (std::int64_t k = 0; k < nfull; ++k)
-    if (red[k] >= 0) scale[red[k]] = 1.0 / std::sqrt(std::fabs(diag[k])), b[red[k]] = f[k];
-  b = b.cwiseProduct(scale);
+    if (red[k] >= 0) scale[red[k]] = 1.0 / std::sqrt(std::fabs(diag[k]));
   SpMat A(m, m);
   {
     std::vector<Eigen::Triplet<double>> scaled;
@@ -393,14 +409,14 @@ Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::
   I.setIdentity();
   const SpMat A_reg = A + o.regularisation * I;
 
-  const double bnorm = b.norm();
-  Vec y = Vec::Zero(m);
+  using Ldlt = Eigen::SimplicialLDLT<SpMat, Eigen::Lower, Eigen::AMDOrdering<int>>;
+  std::unique_ptr<Ldlt> ldlt;  // one factorisation for every load case
   if (o.solver == LinearSolver::LDLT) {
-    Eigen::SimplicialLDLT<SpMat, Eigen::Lower, Eigen::AMDOrdering<int>> ldlt(A_reg);
-    if (ldlt.info() != Eigen::Success)
+    ldlt = std::make_unique<Ldlt>(A_reg);
+    if (ldlt->info() != Eigen::Success)
       throw std::runtime_error("linear probe: LDLT factorisation failed (zero pivot)");
     // Inertia: each negative pivot is an unstable direction; note where it sits.
-    const auto& D = ldlt.vectorD();
+    const auto& D = ldlt->vectorD();
     sol.negative_pivots = (D.array() < 0.0).count();
     if (sol.negative_pivots > 0) {
       std::vector<int> dof_of(static_cast<std::size_t>(m));
@@ -409,7 +425,7 @@ Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::
       std::vector<std::int32_t> particle_of(static_cast<std::size_t>(kept));
       for (std::size_t i = 0; i < idx.size(); ++i)
         if (idx[i] >= 0) particle_of[idx[i]] = static_cast<std::int32_t>(i);
-      const auto& perm = ldlt.permutationPinv().indices();  // factor position -> row
+      const auto& perm = ldlt->permutationPinv().indices();  // factor position -> row
       for (int k = 0; k < m; ++k) {
         if (D[k] >= 0.0) continue;
         const int dof = dof_of[perm[k]];
@@ -417,39 +433,53 @@ Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::
         else sol.at_negative_pivots.push_back(particle_of[dof / 6]);
       }
     }
-    // Refinement against the unregularised matrix: each step shrinks the regularisation's bias
-    // on a mode of stiffness lambda by eps / (lambda + eps); zero modes are never excited.
-    Vec r = b;
-    double prev = bnorm;
-    for (int it = 0; it < 100; ++it) {
-      y += ldlt.solve(r);
-      r = b - A * y;
-      ++sol.iterations;
-      const double rn = r.norm();
-      if (rn <= o.tolerance * bnorm || rn > 0.9 * prev) break;
-      prev = rn;
-    }
-  } else {
-    auto run_cg = [&](auto& cg) {
-      cg.setTolerance(o.tolerance);
-      cg.setMaxIterations(std::max(1000, 10 * m));
-      y = cg.solve(b);
-      sol.iterations = cg.iterations();
-    };
-    if (o.solver == LinearSolver::CG) {
-      Eigen::ConjugateGradient<SpMat, Eigen::Lower | Eigen::Upper> cg(A);
-      run_cg(cg);
-    } else {
-      Eigen::ConjugateGradient<SpMat, Eigen::Lower | Eigen::Upper,
-                               Eigen::IncompleteCholesky<double, Eigen::Lower, Eigen::AMDOrdering<int>>>
-          cg;
-      cg.compute(A);
-      cg.preconditioner().compute(A_reg);  // the zero modes leave A itself only semi-definite
-      run_cg(cg);
-    }
   }
-  const Vec r = b - A * y;
-  sol.residual = bnorm > 0 ? r.norm() / bnorm : 0.0;
+  // Solves the scaled system for one load vector (full numbering); gives the scaled solution
+  // and its scaled residual, counting iterations.
+  auto solve_scaled = [&](const Vec& f_full, long& iterations, double& residual) {
+    Vec b(m);
+    for (std::int64_t k = 0; k < nfull; ++k)
+      if (red[k] >= 0) b[red[k]] = f_full[k];
+    b = b.cwiseProduct(scale);
+    const double bnorm = b.norm();
+    Vec y = Vec::Zero(m);
+    if (ldlt) {
+      // Refinement against the unregularised matrix: each step shrinks the regularisation's
+      // bias on a mode of stiffness lambda by eps / (lambda + eps); zero modes are never excited.
+      Vec r = b;
+      double prev = bnorm;
+      for (int it = 0; it < 100; ++it) {
+        y += ldlt->solve(r);
+        r = b - A * y;
+        ++iterations;
+        const double rn = r.norm();
+        if (rn <= o.tolerance * bnorm || rn > 0.9 * prev) break;
+        prev = rn;
+      }
+    } else {
+      auto run_cg = [&](auto& cg) {
+        cg.setTolerance(o.tolerance);
+        cg.setMaxIterations(std::max(1000, 10 * m));
+        y = cg.solve(b);
+        iterations += cg.iterations();
+      };
+      if (o.solver == LinearSolver::CG) {
+        Eigen::ConjugateGradient<SpMat, Eigen::Lower | Eigen::Upper> cg(A);
+        run_cg(cg);
+      } else {
+        Eigen::ConjugateGradient<SpMat, Eigen::Lower | Eigen::Upper,
+                                 Eigen::IncompleteCholesky<double, Eigen::Lower, Eigen::AMDOrdering<int>>>
+            cg;
+        cg.compute(A);
+        cg.preconditioner().compute(A_reg);  // the zero modes leave A itself only semi-definite
+        run_cg(cg);
+      }
+    }
+    const Vec r = b - A * y;
+    residual = bnorm > 0 ? r.norm() / bnorm : 0.0;
+    return std::make_pair(y, r);
+  };
+  const auto [y, r] = solve_scaled(f, sol.iterations, sol.residual);
   if (!(sol.residual <= std::max(1e-6, 10.0 * o.tolerance))) {
     Eigen::Index worst = 0;
     r.cwiseAbs().maxCoeff(&worst);
@@ -468,57 +498,101 @@ Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::
                              solver_name(o.solver) + " iterations, largest at " + where);
   }
 
-  // Physical displacements, then strains and stresses as triaxial_probe() measures them.
-  Vec u = Vec::Zero(nfull);
-  for (std::int64_t k = 0; k < nfull; ++k)
-    if (red[k] >= 0) u[k] = y[red[k]] * scale[red[k]];
-  auto trans = [&](std::int32_t i) { return Vec3(u.segment<3>(6 * idx[i])); };
-  auto rot = [&](std::int32_t i) { return Vec3(u.segment<3>(6 * idx[i] + 3)); };
-  std::array<double, 3> dL{}, eps{};
-  const Vec3 e_cell = cell ? Vec3(u[np], u[np + 1], ez) : Vec3::Zero();
-  if (!cell) for (int w = 0; w < 4; ++w) dw[w] = u[np + w];
-  for (int a = 0; a < 3; ++a) {
-    dL[a] = cell ? e_cell[a] * L[a] : dw[2 * a + 1] - dw[2 * a];
-    eps[a] = -dL[a] / L[a];
-  }
-  // Axial wall stress: force over current area, d(F / A) = dF / A - F dA / A^2.
+  // Strains and stresses of one solution as triaxial_probe() measures them; dw_case and
+  // ez_case are the case's prescribed axial wall moves and cell strain.
   const auto F0 = wall_forces_total(s);
-  std::array<double, 6> dF{};
-  double lw_walls = 0.0;  // increment of the walls' terms (fn x gap) of the Love-Weber zz sum
-  for (const auto& c : in.walls) {
-    if (idx[c.i] < 0) continue;
-    const int a = c.wall / 2;
-    const double dgap = -outward(c.wall) * (u[6 * idx[c.i] + a] - dw[c.wall]);
-    dF[c.wall] -= c.kw * dgap;
-    if (a == 2) lw_walls += -c.kw * dgap * c.gap + c.fn * dgap;
-  }
-  const double Az = L[0] * L[1], dAz = dL[0] * L[1] + L[0] * dL[1];
-  double dsig1 = 0.0;
-  for (int w = 4; w < 6; ++w) dsig1 += 0.5 * (dF[w] / Az - F0[w] * dAz / (Az * Az));
-  // Love-Weber zz: d[(1/V) sum f_j,z l_z], f_j = fn n - Ft the force on j (Ft starts at 0).
-  double lw_pairs = 0.0;
-  for (const auto& c : in.pairs) {
-    if (idx[c.i] < 0 || idx[c.j] < 0) continue;
-    const Vec3 du = trans(c.j) - trans(c.i) + c.l.cwiseProduct(e_cell),
-               du_t = du - c.n * c.n.dot(du);
-    const Vec3 g = du_t + c.n.cross(c.ci * rot(c.i) + c.cj * rot(c.j));
-    const Vec3 df_i = c.kn * c.n.dot(du) * c.n - (c.fn / c.d) * du_t + c.kt * g;
-    lw_pairs += -df_i.z() * c.l.z() + c.fn * c.n.z() * du.z();
-  }
-  const double V = L[0] * L[1] * L[2], dV_over_V = -(eps[0] + eps[1] + eps[2]);
-  const double dlw = (lw_pairs + lw_walls) / V - love_weber_stress(s, true)[2][2] * dV_over_V;
-  if (cell) dsig1 = dlw;  // the cell's only stress is the contact stress
+  const auto lw0 = love_weber_stress(s, true);
+  struct Response {
+    std::array<double, 3> eps{};  // compression positive
+    double dsig_z = 0.0;          // Pa, axial wall stress (cell: contact stress)
+    std::array<double, 3> dlw{};  // Pa, Love-Weber normal stresses
+  };
+  auto measure = [&](const Vec& ys, std::array<double, 6> dw_case, double ez_case) {
+    Vec u = Vec::Zero(nfull);
+    for (std::int64_t k = 0; k < nfull; ++k)
+      if (red[k] >= 0) u[k] = ys[red[k]] * scale[red[k]];
+    auto trans = [&](std::int32_t i) { return Vec3(u.segment<3>(6 * idx[i])); };
+    auto rot = [&](std::int32_t i) { return Vec3(u.segment<3>(6 * idx[i] + 3)); };
+    Response out;
+    std::array<double, 3> dL{};
+    const Vec3 e_cell = cell ? Vec3(u[np], u[np + 1], ez_case) : Vec3::Zero();
+    if (!cell) for (int w = 0; w < 4; ++w) dw_case[w] = u[np + w];
+    for (int a = 0; a < 3; ++a) {
+      dL[a] = cell ? e_cell[a] * L[a] : dw_case[2 * a + 1] - dw_case[2 * a];
+      out.eps[a] = -dL[a] / L[a];
+    }
+    // Axial wall stress: force over current area, d(F / A) = dF / A - F dA / A^2.
+    std::array<double, 6> dF{};
+    std::array<double, 3> lw_walls{};  // increments of the walls' terms (fn x gap), Love-Weber
+    for (const auto& c : in.walls) {
+      if (idx[c.i] < 0) continue;
+      const int a = c.wall / 2;
+      const double dgap = -outward(c.wall) * (u[6 * idx[c.i] + a] - dw_case[c.wall]);
+      dF[c.wall] -= c.kw * dgap;
+      lw_walls[a] += -c.kw * dgap * c.gap + c.fn * dgap;
+    }
+    const double Az = L[0] * L[1], dAz = dL[0] * L[1] + L[0] * dL[1];
+    for (int w = 4; w < 6; ++w) out.dsig_z += 0.5 * (dF[w] / Az - F0[w] * dAz / (Az * Az));
+    // Love-Weber: d[(1/V) sum f_j,a l_a], f_j = fn n - Ft the force on j (Ft starts at 0).
+    std::array<double, 3> lw_pairs{};
+    for (const auto& c : in.pairs) {
+      if (idx[c.i] < 0 || idx[c.j] < 0) continue;
+      const Vec3 du = trans(c.j) - trans(c.i) + c.l.cwiseProduct(e_cell),
+                 du_t = du - c.n * c.n.dot(du);
+      const Vec3 g = du_t + c.n.cross(c.ci * rot(c.i) + c.cj * rot(c.j));
+      const Vec3 df_i = c.kn * c.n.dot(du) * c.n - (c.fn / c.d) * du_t + c.kt * g;
+      for (int a = 0; a < 3; ++a) lw_pairs[a] += -df_i[a] * c.l[a] + c.fn * c.n[a] * du[a];
+    }
+    const double V = L[0] * L[1] * L[2], dV_over_V = -(out.eps[0] + out.eps[1] + out.eps[2]);
+    for (int a = 0; a < 3; ++a)
+      out.dlw[a] = (lw_pairs[a] + lw_walls[a]) / V - lw0[a][a] * dV_over_V;
+    if (cell) out.dsig_z = out.dlw[2];  // the cell's only stress is the contact stress
+    return out;
+  };
 
+  const Response ax = measure(y, dw, ez);
   ProbeResult& pr = sol.probe;
+  const auto& eps = ax.eps;
   const double gamma = eps[2] - 0.5 * (eps[0] + eps[1]);
   if (!(std::fabs(gamma) > 0.0) || !std::isfinite(gamma))
     throw std::runtime_error("linear probe: the solved shear strain is " + fmt(gamma));
   const double k = p.shear_strain / gamma;  // the response at gamma = shear_strain
   pr.d_eps1 = k * eps[2], pr.d_eps2 = k * eps[0], pr.d_eps3 = k * eps[1];
   pr.gamma = p.shear_strain;
-  pr.d_sigma1 = k * dsig1;
-  pr.G0 = dsig1 / (2.0 * gamma);
-  pr.G0_contact = dlw / (2.0 * gamma);
+  pr.d_sigma1 = k * ax.dsig_z;
+  pr.G0 = ax.dsig_z / (2.0 * gamma);
+  pr.G0_contact = ax.dlw[2] / (2.0 * gamma);
+
+  // The drained stiffness: each case gives a strain vector and the stress vector that went
+  // with it (lateral stresses as loaded: the walls or edges hold them exactly), so the three
+  // give C = Sigma E^-1 and the compliance S = E Sigma^-1.
+  Eigen::Matrix3d E, Sig;
+  E.col(0) = Vec3(eps[0], eps[1], eps[2]);
+  Sig.col(0) = Vec3(0.0, 0.0, ax.dsig_z);
+  double worst = 0.0;
+  for (int a = 0; a < 2; ++a) {
+    long iterations = 0;
+    double residual = 0.0;
+    const Vec ya = solve_scaled(f_lateral[a], iterations, residual).first;
+    worst = std::max(worst, residual);
+    const Response la = measure(ya, {}, 0.0);
+    E.col(1 + a) = Vec3(la.eps[0], la.eps[1], la.eps[2]);
+    Sig.col(1 + a) = Vec3(a == 0 ? ds : 0.0, a == 1 ? ds : 0.0, la.dsig_z);
+    sol.stiffness.lateral_contact_stress[a] = la.dlw[a] / ds;
+  }
+  sol.stiffness.residual = worst;
+  sol.stiffness.valid = worst <= std::max(1e-6, 10.0 * o.tolerance);
+  const Eigen::Matrix3d C = Sig * E.inverse(), S = E * Sig.inverse();
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) sol.stiffness.C[a][b] = C(a, b);
+  for (int a = 0; a < 3; ++a) {
+    // The triaxial probe along axis a: unit stress increment on a, the others held.
+    const int b = (a + 1) % 3, c = (a + 2) % 3;
+    sol.stiffness.G0_axis[a] = 1.0 / (2.0 * (S(a, a) - 0.5 * (S(b, a) + S(c, a))));
+  }
+  sol.stiffness.bulk_modulus = 1.0 / S.sum();
+  sol.stiffness.young_modulus = 1.0 / S(2, 2);
+  sol.stiffness.poisson_ratio = -0.5 * (S(0, 2) + S(1, 2)) / S(2, 2);
   return sol;
 }
 
@@ -630,6 +704,7 @@ LinearProbeResult linear_probe(Scene& s, const ProbeSettings& p, const LinearPro
                              "stiffness matrix changes G0 by " + fmt(res.unstable_change) +
                              " (limit " + fmt(o.max_unstable_change) + "); prepare it tighter");
   res.probe = sol.probe;
+  res.stiffness = sol.stiffness;
   res.dofs = sol.dofs;
   res.dofs_pinned = sol.dofs_pinned;
   res.negative_pivots = sol.negative_pivots;
@@ -666,6 +741,17 @@ nlohmann::json linear_probe_summary(const LinearProbeResult& r) {
   j["linear_unstable_change"] = r.unstable_change;
   j["linear_iterations"] = r.iterations;
   j["linear_residual"] = r.residual;
+  const DrainedStiffness& k = r.stiffness;
+  j["linear_stiffness_residual"] = k.residual;
+  auto field = [&](double v) { return k.valid ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  j["G0_x"] = field(k.G0_axis[0]);
+  j["G0_y"] = field(k.G0_axis[1]);
+  j["G0_z"] = field(k.G0_axis[2]);
+  const auto [lo, hi] = std::minmax_element(k.G0_axis.begin(), k.G0_axis.end());
+  j["G0_anisotropy"] = field((*hi - *lo) / ((k.G0_axis[0] + k.G0_axis[1] + k.G0_axis[2]) / 3.0));
+  j["bulk_modulus"] = field(k.bulk_modulus);
+  j["young_modulus"] = field(k.young_modulus);
+  j["poisson_ratio"] = field(k.poisson_ratio);
   return j;
 }
 

@@ -65,8 +65,29 @@ LoadNetwork load_network(std::int64_t n, const std::vector<std::pair<std::int32_
                          const std::vector<char>& excluded = {},
                          const std::vector<std::array<int, 3>>& image_shift = {});
 
+// The sample's drained elastic response to normal stresses, from the probe's factorisation and
+// two more load cases (a lateral stress increment on x, on y, axial strain held): the 3 x 3
+// tangent C with d sigma_a = C_ab d eps_b (compression positive; stresses as the probe
+// measures them: walls' force over current area, or the cell's contact stress) and what follows
+// from its inverse S. Shear of the box itself is not probed (frictionless walls hold no shear).
+struct DrainedStiffness {
+  std::array<std::array<double, 3>, 3> C{};  // Pa
+  // The triaxial probe's G0 with the axial direction along x, y, z (Pa): a unit stress on a,
+  // the others held, G0_a = 1 / (2 (S_aa - (S_ba + S_ca) / 2)); G0_axis[2] is G0.
+  std::array<double, 3> G0_axis{};
+  double bulk_modulus = 0.0;   // Pa, isotropic stress increment: 1 / sum S_ab
+  double young_modulus = 0.0;  // Pa, along z with the lateral stresses held: 1 / S_zz
+  double poisson_ratio = 0.0;  // along z: -(S_xz + S_yz) / (2 S_zz)
+  // Per lateral case: the Love-Weber contact stress increment over the applied one (walls:
+  // also the particles' and walls' contact terms), 1 where the system is in equilibrium.
+  std::array<double, 2> lateral_contact_stress{};
+  double residual = 0.0;  // worst scaled residual of the two lateral cases
+  bool valid = false;     // both lateral cases converged
+};
+
 struct LinearProbeResult {
   ProbeResult probe;  // same fields and definitions as the dynamic probe (strain_rate 0)
+  DrainedStiffness stiffness;
   LinearSolver solver = LinearSolver::LDLT;
   std::int64_t dofs = 0;                 // unknowns of the solved system
   std::int64_t dofs_pinned = 0;          // particle DOFs with no stiffness at all (fixed at 0),

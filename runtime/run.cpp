@@ -269,6 +269,12 @@ void record_final(const Config& cfg, const Scene& s, const PsdStats& psd, nlohma
   }
   j["confining_stress"] = cfg.prepare.confining_stress;
   j["density"] = s.density;  // the material's: every mass after the preparation comes from it
+  // The dry sample's bulk density and shear-wave velocity Vs = sqrt(G0 / rho_bulk).
+  if (j.contains("G0") && j["G0"].is_number() && j.contains("void_ratio")) {
+    const double rho_bulk = s.density / (1.0 + j["void_ratio"].get<double>());
+    j["bulk_density"] = rho_bulk;
+    j["Vs"] = std::sqrt(j["G0"].get<double>() / rho_bulk);
+  }
   j["mass_scaling"] = cfg.prepare.mass_scaling;
   j["masses"] = cfg.prepare.masses;
   j["boundary"] = cfg.sample.boundary;

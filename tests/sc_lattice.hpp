@@ -16,7 +16,12 @@
 // sigma0) d_eps1 (the lateral chain modulus is 2 G0_t), and the axial area grows with them:
 //   G0_lin = (2 G0_t d_eps1 + 2 sigma0 d_eps2) / (2 (d_eps1 - d_eps2)).
 #pragma once
+#include <gtest/gtest.h>
+
 #include <cmath>
+#include <string>
+
+#include "runtime/linear_probe.hpp"
 
 #include "runtime/scene.hpp"
 #include "test_util.hpp"
@@ -137,6 +142,26 @@ inline Scene sc_periodic_crystal(int n, double R, double a) {
       }
   s.skin = 0.05 * R;
   return s;
+}
+
+// The drained stiffness of a simple cubic crystal: a chain's stress changes only with its own
+// strain, by the chain modulus M = 2 G0_t, and the stress over the current area by sigma0 per
+// unit lateral strain, so C_aa = M and C_ab = sigma0 (a != b), K = (M + 2 sigma0) / 3,
+// nu = sigma0 / (M + sigma0), and the probe along every axis gives the linear G0; the same in
+// the periodic cell (its contact stress F / (a_b a_c) changes with a_b and a_c likewise). tol:
+// the contact forces' relative deviation from the target (C_ab to 10 tol, as sigma0 << M).
+inline void expect_sc_stiffness(const DrainedStiffness& k, double M, double sigma0,
+                                double G0_linear, double tol, const std::string& what) {
+  ASSERT_TRUE(k.valid) << what;
+  for (int a = 0; a < 3; ++a) {
+    for (int b = 0; b < 3; ++b)
+      EXPECT_NEAR(k.C[a][b] / (a == b ? M : sigma0), 1.0, a == b ? tol : 10 * tol)
+          << what << " C_" << a << b;
+    EXPECT_NEAR(k.G0_axis[a] / G0_linear, 1.0, tol) << what << " axis " << a;
+  }
+  EXPECT_NEAR(k.bulk_modulus / ((M + 2 * sigma0) / 3), 1.0, tol) << what;
+  EXPECT_NEAR(k.poisson_ratio / (sigma0 / (M + sigma0)), 1.0, 10 * tol) << what;
+  EXPECT_LT(k.residual, 1e-9) << what;
 }
 
 }  // namespace tamp::test

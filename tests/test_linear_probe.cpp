@@ -105,7 +105,8 @@ std::string error_of(Scene& s, const ProbeSettings& q) {
 // The crystal's linear response in closed form (tests/sc_lattice.hpp): the tangent G0 of the
 // z chains, corrected for the lateral walls' constant-stress load on the current area. The
 // tolerance 1e-4 is the preparation's: contact forces within the stress tolerance 1e-4 and
-// kn ~ F^(1/3). The plain tangent lies 3e-4 away, so the test sees the area term.
+// kn ~ F^(1/3). The plain tangent lies 3e-4 away, so the test sees the area term. The drained
+// stiffness follows from the same two facts (test::expect_sc_stiffness).
 TEST(LinearProbe, SimpleCubicMatchesClosedFormWithEverySolver) {
   const int n = 6;
   const double R = 1e-3;
@@ -124,6 +125,8 @@ TEST(LinearProbe, SimpleCubicMatchesClosedFormWithEverySolver) {
                 1.0, 1e-3);
     // The strains reported are the response at the requested gamma: their combination gives it.
     EXPECT_NEAR((r.probe.d_eps1 - 0.5 * (r.probe.d_eps2 + r.probe.d_eps3)) / 1e-6, 1.0, 1e-12);
+    test::expect_sc_stiffness(r.stiffness, 2 * cf.G0_tangent, kSigma0, cf.G0_linear, 1e-4,
+                              solver_name(solver));
     EXPECT_EQ(r.network.kept, n * n * n);
     EXPECT_EQ(r.dofs, 6 * n * n * n + 4);
     EXPECT_LT(r.residual, 1e-9);
@@ -159,6 +162,45 @@ TEST(LinearProbe, AgreesWithDynamicProbeOnMixtureAtStrain1e6) {
   std::printf("mixture: linear G0 %.6e, dynamic G0 at +1e-6 %.6e, at -1e-6 %.6e\n", r.probe.G0,
               d.G0, e.G0);
 }
+
+// The drained stiffness of a mixture (tiny.toml's sample, FIRE, walls and periodic cell): its
+// probe along x and along y is the probe of the sample turned so that that axis lies along z,
+// to the solver's tolerance (scaled residual 1e-10; measured 1.0-1.4e-9 between walls, where a
+// wrong load case would be off by sigma0 / G0 ~ 1e-3); each lateral case's contact stress is
+// the stress applied (the prepared state is an equilibrium: Love-Weber = boundary stress); C is
+// symmetric (reciprocity) up to the pre-stress's deviation from isotropy.
+class DrainedStiffnessOnMixture : public ::testing::TestWithParam<bool> {};
+TEST_P(DrainedStiffnessOnMixture, EachAxisIsTheProbeOfTheTurnedSample) {
+  Scene s = test::mixture_scene(test::tiny_mixture(), GetParam());
+  History h;
+  Progress pr(false);
+  PrepareSettings p;
+  p.relax_steps = 1000;
+  relax_overlaps(s, p, h, pr);
+  compress_fire(s, p, h, pr);
+  Scene z = s;
+  const LinearProbeResult r = linear_probe(z, probe(1e-6));
+  const DrainedStiffness& k = r.stiffness;
+  ASSERT_TRUE(k.valid) << k.residual;
+  EXPECT_NEAR(k.G0_axis[2] / r.probe.G0, 1.0, 1e-12);
+  Scene x = test::turned(s);  // x along z
+  Scene y = test::turned(x);  // y along z
+  const double G0x = linear_probe(x, probe(1e-6)).probe.G0;
+  const double G0y = linear_probe(y, probe(1e-6)).probe.G0;
+  EXPECT_NEAR(G0x / k.G0_axis[0], 1.0, 1e-7);
+  EXPECT_NEAR(G0y / k.G0_axis[1], 1.0, 1e-7);
+  for (int a = 0; a < 2; ++a) EXPECT_NEAR(k.lateral_contact_stress[a], 1.0, 1e-3) << a;
+  for (int a = 0; a < 3; ++a)
+    for (int b = a + 1; b < 3; ++b)
+      EXPECT_NEAR(k.C[a][b] / k.C[b][a], 1.0, 1e-3) << a << b;
+  std::printf("drained stiffness (%s): G0 x %.6e y %.6e z %.6e, turned %.6e %.6e, K %.6e, "
+              "nu %.4f, C_xy/C_yx - 1 %.2e, C_xz/C_zx - 1 %.2e, contact stress %.6f %.6f\n",
+              GetParam() ? "periodic" : "walls", k.G0_axis[0], k.G0_axis[1], k.G0_axis[2], G0x,
+              G0y, k.bulk_modulus, k.poisson_ratio, k.C[0][1] / k.C[1][0] - 1,
+              k.C[0][2] / k.C[2][0] - 1, k.lateral_contact_stress[0], k.lateral_contact_stress[1]);
+}
+INSTANTIATE_TEST_SUITE_P(Boundaries, DrainedStiffnessOnMixture, ::testing::Values(false, true),
+                         [](const auto& info) { return info.param ? "Periodic" : "Walls"; });
 
 // `tamp run` with probe.method = "linear": the probe stage is the solve (no time steps) and
 // the summary carries its diagnostics. G0 within the 5 % tolerance of the dynamic regression

@@ -189,6 +189,8 @@ TEST(PeriodicCell, SimpleCubicG0MatchesClosedForm) {
   EXPECT_NEAR(r.probe.d_eps2 / r.probe.d_eps1 / cf.eps2_over_eps1, 1.0, 1e-6);
   EXPECT_NEAR(r.probe.d_eps3 / r.probe.d_eps2, 1.0, 1e-9);
   EXPECT_EQ(r.network.kept, n * n * n);
+  test::expect_sc_stiffness(r.stiffness, 2 * cf.G0_tangent, kSigma0, cf.G0_linear, 1e-8,
+                            "periodic, ldlt");
   EXPECT_EQ(r.dofs, 6 * n * n * n + 2 - 3);  // two free edges; one translation pinned
   EXPECT_EQ(r.dofs_pinned, 3);
   EXPECT_LT(r.residual, 1e-9);

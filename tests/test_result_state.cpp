@@ -237,6 +237,15 @@ TEST_P(ResultState, FileReproducesTheSummary) {
       << warnings;
   EXPECT_GE(count, 1u) << warnings;
 
+  // The void ratio of the prepared box and the radii, and the shear-wave velocity from it, the
+  // summary's G0 and the config's density.
+  double solids = 0.0;
+  for (double rad : r.radius) solids += 4.0 / 3.0 * M_PI * rad * rad * rad;
+  const double e = box.length[0] * box.length[1] * box.length[2] / solids - 1.0;
+  expect_rel(e, scalar(r, "void_ratio"), 1e-12, "void_ratio");
+  expect_rel(std::sqrt(scalar(r, "G0") * (1.0 + e) / run_cfg.material.density), scalar(r, "Vs"),
+             1e-12, "Vs");
+
   if (linear) {
     // /particles is the prepared state itself, and /contacts its contacts.
     EXPECT_TRUE(r.x == r.prepared_x && r.y == r.prepared_y && r.z == r.prepared_z)

@@ -78,4 +78,24 @@ inline MixtureSpec tiny_mixture(long particles = 400, double initial_solid_fract
 }
 inline Scene periodic_mixture(const MixtureSpec& spec) { return mixture_scene(spec, true); }
 
+// The scene turned by a rotation that takes its x axis to z (x -> z, y -> x, z -> y), with its
+// walls or cell: a probe along z of the turned scene is a probe along x of the original.
+inline Scene turned(const Scene& s) {
+  Scene t = s;
+  t.ps.x = s.ps.y, t.ps.y = s.ps.z, t.ps.z = s.ps.x;
+  t.ps.vx = s.ps.vy, t.ps.vy = s.ps.vz, t.ps.vz = s.ps.vx;
+  t.ps.wx = s.ps.wy, t.ps.wy = s.ps.wz, t.ps.wz = s.ps.wx;
+  const Domain& d = s.domain;
+  t.domain.periodic = {d.periodic[1], d.periodic[2], d.periodic[0]};
+  t.domain.lo = {d.lo[1], d.lo[2], d.lo[0]};
+  t.domain.length = {d.length[1], d.length[2], d.length[0]};
+  const auto& w = s.walls.position;
+  t.walls.position = {w[2], w[3], w[4], w[5], w[0], w[1]};
+  const auto& v = s.walls.velocity;
+  t.walls.velocity = {v[2], v[3], v[4], v[5], v[0], v[1]};
+  t.rebuild();
+  t.compute_forces();
+  return t;
+}
+
 }  // namespace tamp::test
