@@ -171,8 +171,8 @@ int main(int argc, char** argv) {
 #if defined(__GLIBC__)
   // Arrays of 256 KiB and more come from mmap and go back to the system when freed. glibc's
   // default raises this threshold after each large free, so that the pair lists and states
-  // of later rebuilds come from the heap, whose freed gaps stay resident: measured +10 MB
-  // (16 %) of peak memory at 100 000 spheres.
+  // of later rebuilds come from the heap, whose freed gaps stay resident and raise the peak
+  // (docs/performance.md, "Memory per sphere").
   mallopt(M_MMAP_THRESHOLD, 256 * 1024);
 #endif
   CLI::App app{"tamp: DEM engine for the small-strain stiffness of granular mixtures"};
@@ -264,9 +264,9 @@ int main(int argc, char** argv) {
     if (*run) {
       if (run_opt.threads < 0) throw std::runtime_error("--threads must be >= 1");
       if (run_opt.threads == 0 && !std::getenv("OMP_NUM_THREADS")) {
-        // Threads on a core another process uses wait at every barrier (3 a step): 1500
-        // spheres with one core busy ran 7.7x slower on 2 threads than on 1. Results do not
-        // depend on the thread count.
+        // Threads on a core another process uses wait at every barrier (3 a step), so a run
+        // on a busy core is many times slower (docs/reliability.md, "A loaded machine").
+        // Results do not depend on the thread count.
         const int cores = omp_get_max_threads(), free = tamp::free_cores();
         if (free < cores)
           std::fprintf(stderr, "tamp: %d of %d cores busy: running on %d thread%s (--threads N "

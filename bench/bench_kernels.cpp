@@ -142,8 +142,9 @@ void BM_Integrate(benchmark::State& st) {
 }
 BENCHMARK(BM_Integrate)->Unit(benchmark::kMicrosecond);
 // Scene::step's integration with the next list test's displacement, on the calling thread:
-// kind 0 the 17-array update and then the 6-array measurement (before session 16), kind 1
-// integrate_range_measured (translation and measurement in one pass, then the rotation).
+// kind 0 the whole 17-array update and then a 6-array measurement pass, kind 1
+// integrate_range_measured (translation and measurement in one pass, then the rotation), what
+// Scene::step runs.
 void BM_IntegrateMeasured(benchmark::State& st) {
   Scene s = mixture_scene(st.range(1), 2.0);
   const std::vector<double> x0(s.ps.x.begin(), s.ps.x.end()), y0(s.ps.y.begin(), s.ps.y.end()),
@@ -254,7 +255,7 @@ void BM_Reorder(benchmark::State& st) {
 BENCHMARK(BM_Reorder)->Unit(benchmark::kMillisecond);
 
 // STREAM-style triad a = b + s c over arrays far larger than the caches: the memory bandwidth
-// the roofline in docs/performance.md is drawn against (24 bytes moved per element).
+// a kernel's bytes per second are compared with (24 bytes moved per element).
 void BM_StreamTriad(benchmark::State& st) {
   const std::int64_t n = st.range(0);
   AlignedVector<double> a(n, 0.0), b(n, 1.0), c(n, 2.0);

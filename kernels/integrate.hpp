@@ -133,8 +133,9 @@ inline double max_squared_displacement_range(const ParticleStore& ps, const doub
 
 // integrate_range that also returns max |x - x0|^2 over [i0, i1) at the new positions (the
 // next list test's, Scene::step): the translation and the measurement in one pass (13 arrays
-// streamed instead of 17 and then 6), the rotation in a second (7). Each particle gets the
-// same operations as in integrate_range, and a max is exact in any order: the same bits.
+// streamed, where the whole update and then a measurement pass stream 17 and 6), the rotation
+// in a second (7). Each particle gets the same operations as in integrate_range, and a max is
+// exact in any order: the same bits.
 template <bool Rotation, bool Damped>
 double integrate_range_measured(ParticleStore& ps, double dt, double alpha, const double* x0,
                                 const double* y0, const double* z0, std::int64_t i0,

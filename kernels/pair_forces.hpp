@@ -58,7 +58,7 @@ struct MinImage {
 // tangential springs. The scalar reference; pair_forces_simd.hpp does the same arithmetic in
 // the same order over SIMD lanes. On the host it runs on the calling thread (pair_forces
 // splits a whole list over the threads): the SIMD kernels call it for the few pairs off their
-// lanes inside a parallel region, where a nested region would cost 2-3 us each time.
+// lanes inside a parallel region, where a nested region would cost more than those pairs.
 template <class Model, bool Viscous = false>
 void pair_forces_range(std::int64_t p_begin, std::int64_t p_end, const PairList& list,
                        const ParticleStore& ps, const Domain& domain, const HertzMaterial& mat,
@@ -242,7 +242,7 @@ void gather_forces_transposed(const PairList& list, const PairState& st, Particl
 // member it owns in pair order (its own rows, filtered, between the foreign pairs before and
 // after them) and subtracts. Per particle that is the rows, then its transposed list in pair
 // order, exactly as the transposed gather does it; but the second pass streams through the
-// pair outputs where the transposed one jumps to each pair (latency-bound: session 6).
+// pair outputs where the transposed one jumps to each pair (its loads latency-bound).
 // OnePass, for a backward list only (list.backward: each pair in the row of its member of
 // higher index, so no part has foreign pairs before its rows): each row's pairs are subtracted
 // from their second members while the row is summed (lower indices: their rows are already
@@ -254,7 +254,7 @@ namespace detail {
 inline bool apart(const double* fn, std::int64_t p) { return std::signbit(fn[p]); }
 
 // Fewer touching pairs than particles: the pair-order walk of gather_parts beats the row loop,
-// whose cost is per row (bench-scene, docs/performance.md session 10). Counted on every 64th
+// whose cost is per row (docs/performance.md, "Tuned constants"). Counted on every 64th
 // pair: the choice changes no bit, only the time. Counted as fn > 0, so that a state just
 // rebuilt (+0 for pairs not known to touch, 1 for kept springs) predicts the next step's
 // count (pair_forces_gathered decides before its kernel runs).
@@ -506,10 +506,9 @@ void gather_forces_parts(const PairList& list, const PairState& st, ParticleStor
     detail::gather_parts<Torques, OnePass, false>(list, st, ps);
 }
 
-// Pair outputs (bytes) above which the host gather reads them in one pass: at 20 000 spheres
-// (4 MB with torques) two passes make the step about 5 % faster, at 100 000 (20 MB) one pass
-// makes it 1.3-1.8x faster (bench-scene, Hertz-Mindlin, docs/performance.md session 9): about
-// where the outputs stop staying in cache between two passes here.
+// Pair outputs (bytes) above which the host gather reads them in one pass: about where the
+// outputs stop staying in cache between two passes (below it two passes are faster;
+// docs/performance.md, "Tuned constants").
 inline constexpr double kGatherOnePassBytes = 8.0 * (1 << 20);
 inline bool gather_one_pass(const PairList& list, bool torques) {
   const double bytes = static_cast<double>(list.size()) * (torques ? 7 : 3) * sizeof(double);

@@ -70,14 +70,14 @@ struct NoPartAfter {  // pair_forces_gathered's default: nothing after a part
 // (host, SIMD, non-viscous), for a list with the host gather partition (list.backward); each
 // part's thread computes the part's own pairs and sums its rows; after the barrier, thread u
 // adds slice u of every part's foreign pairs (those of later parts whose second member the
-// part owns, PairList::foreign_cut), so that no thread waits while another adds them all
-// (20k spheres, 2 threads: 24-29 us a step on part 0 alone; shared, 1.07x). Mindlin models: a
-// chunk of pairs at a time, the chunk's rows summed while its outputs are in L1, so the torque
-// factors never go to memory (only those of pairs gathered across a part boundary). Frictionless: the part's pairs,
-// then its rows (all the outputs go to memory anyway; chunking measured slower), one region
-// instead of two. A part that had fewer touching pairs than particles at the last step
-// (detail::sparse_part on the previous fn) computes its pairs and then sums only the touching
-// ones, as gather_forces does. Pair forces, springs and fn are stored as by pair_forces_fast.
+// part owns, PairList::foreign_cut), so that no thread waits while another adds them all.
+// Mindlin models: a chunk of pairs at a time, the chunk's rows summed while its outputs are in
+// L1, so the torque factors never go to memory (only those of pairs gathered across a part
+// boundary). Frictionless: the part's pairs, then its rows (all the outputs go to memory
+// anyway; chunking measured slower), one region instead of two. A part that had fewer
+// touching pairs than particles at the last step (detail::sparse_part on the previous fn)
+// computes its pairs and then sums only the touching ones, as gather_forces does. Pair
+// forces, springs and fn are stored as by pair_forces_fast.
 // Same kernel, same sums in the same order: the bits of pair_forces_fast + gather_forces.
 // Returns false (and does nothing) where it does not apply: no SIMD kernel on this CPU, or a
 // list without the partition for these particles.

@@ -22,7 +22,7 @@ inline B make_batch(F&& f, std::index_sequence<L...>) {
 // block holds one of its pairs; only rows without pairs between them widen the span) each
 // array is one load of W consecutive values and one lane permutation, instead of W loads
 // and inserts: the same values. Other blocks, and the other ISAs, load lane by lane (AVX2's
-// permutation of 32-bit halves made the 100k Hertz-Mindlin step 4 % slower, session 14).
+// permutation of 32-bit halves costs more than the loads it saves).
 template <class Arch>
 struct FirstMembers {
   using B = xsimd::batch<double, Arch>;
@@ -60,11 +60,11 @@ struct FirstMembers {
   }
 };
 
-// Pairs ahead whose second members' particle data a block prefetches: 128 and 256 were the best
-// of 16-512 at 10^5 spheres, Hertz-Mindlin, one thread (docs/performance.md, session 13).
-// Only Hertz-Mindlin (ten arrays gathered per second member) above 4 MiB of gathered particle
-// data (52 000 spheres): at 20 000 spheres, in cache, the hints cost 3-4 % (frictionless at
-// 10^5 gained nothing).
+// Pairs ahead whose second members' particle data a block prefetches: far enough for the lines
+// to arrive, near enough to stay cached. Only Hertz-Mindlin (ten arrays gathered per second
+// member) above 4 MiB of gathered particle data (52 000 spheres): below that the data stay in
+// cache and the hints only cost; frictionless (four arrays) gains nothing. Both measured:
+// docs/performance.md, "Tuned constants".
 inline constexpr std::int64_t kPrefetchPairs = 128;
 inline constexpr std::size_t kPrefetchAboveBytes = std::size_t{4} << 20;
 

@@ -504,9 +504,8 @@ std::vector<std::pair<std::int32_t, std::int32_t>> brute_force_pairs(
 
 // Row-major cells (x fastest, then y, then z): the neighbours of a particle lie within two
 // slabs of cells of it, a window of a few thousand particles at N = 100 000 (a few hundred KB
-// of the kernels' arrays, inside L2), where a Morton curve jumps far at its block boundaries.
-// bench-scene, 100k packing, 1 thread, both orders at once on the two vCPUs and swapped:
-// Hertz-Mindlin +3 to +11 %, frictionless +21 to +29 % (docs/performance.md, session 9).
+// of the kernels' arrays, inside L2), where a Morton curve jumps far at its block boundaries
+// (docs/performance.md, "Tuned constants").
 std::vector<std::int32_t> cell_order(std::int64_t n, const double* x, const double* y,
                                      const double* z, const Domain& dom, double h) {
   const double* pos[3] = {x, y, z};

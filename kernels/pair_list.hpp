@@ -55,8 +55,8 @@ struct PairList {
   // member is in [foreign_split[t (T + 1) + u], foreign_split[t (T + 1) + u + 1]), at
   // [foreign_cut[t (T + 1) + u], foreign_cut[t (T + 1) + u + 1]) of `foreign`, the slices of
   // a part of about equal counts. After the fused region's barrier thread u adds slice u of
-  // every part: the foreign sums are shared instead of left to the lower parts (with two
-  // parts, all to part 0 while part 1 waited).
+  // every part: the foreign sums are shared, where left to the lower parts the other threads
+  // would wait.
   std::vector<std::int64_t> foreign_cut;     // parts (parts + 1)
   std::vector<std::int64_t> foreign_split;   // parts (parts + 1)
   // Every pair's second member has a lower index than its row (set by build_gather_parts):

@@ -67,10 +67,10 @@ inline double wall_seconds() {
 }
 
 // f(i) for i in [0, n) on the OpenMP threads (static schedule), or inline on one thread: an
-// OpenMP region costs a futex system call even with one thread (2-7 us on the 2-core VM, a few
-// per cent of a FIRE step at 8000 spheres). Each thread runs its own copy of f: with captures
-// by value, the copy is a local the loop's stores cannot alias, so its constants stay in
-// registers (a shared closure is reloaded after every store to a double).
+// OpenMP region costs a futex system call even with one thread (docs/performance.md, "Tuned
+// constants"). Each thread runs its own copy of f: with captures by value, the copy is a local
+// the loop's stores cannot alias, so its constants stay in registers (a shared closure is
+// reloaded after every store to a double).
 template <class F>
 void parallel_for(std::int64_t n, const F& f) {
 #if defined(_OPENMP)

@@ -50,8 +50,9 @@ bool simd_arch_available(const char* name) {
   return n == "sse2" ? a.sse2 != 0 : n == "avx2" ? a.avx2 != 0 : n == "avx512f" ? a.avx512f != 0 : false;
 }
 
-// Automatic choice skips SSE2: two lanes do not pay for the lane-by-lane gathers (measured
-// slower than the scalar kernel, docs/performance.md); it runs only when asked for by name.
+// Automatic choice skips SSE2: two lanes do not pay for the lane-by-lane gathers (slower than
+// the scalar kernel, docs/performance.md, "Where a step's time goes"); it runs only when asked
+// for by name.
 bool automatic_scalar(const char* requested) {
   return (requested == nullptr || *requested == 0) && simd_detail::best_isa() == simd_detail::Isa::sse2;
 }

@@ -105,8 +105,8 @@ TEST(FuzzChecks, ConfigInputSplitsOverridesAfterTheMark) {
   EXPECT_EQ(o.problem, "");
 }
 
-// Found in review, not by the fuzzer (the limit was in place before the sweep target first ran):
-// a grid's runs are expanded in memory and each run's config is read, so the product is capped.
+// Not a fuzzer's input: a grid's runs are expanded in memory and each run's config is read, so
+// the product is capped.
 TEST(HostileGrid, ProductOverTheLimitIsRefusedBeforeExpanding) {
   const std::string eleven = "[1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]\n";
   const std::string grid = "base = \"base.toml\"\n[grid]\n\"sample.seed\" = " + eleven +

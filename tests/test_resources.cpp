@@ -161,8 +161,8 @@ TEST(MemoryRefusal, BadLimitVariableIsAnError) {
 }
 
 // PSR 10^6 with 400 particles: one coarse sphere outweighs 10^18 fines, so the closest sample
-// to FC = 0.3 is 399 specks of dust (FC ~ 4e-16). It once overflowed the cell count of the dust's
-// grid level into a bad_alloc; now the grid holds (next test) and the request is refused.
+// to FC = 0.3 is 399 specks of dust (FC ~ 4e-16). The request is refused; the grid itself must
+// also hold such a level without overflowing its cell count (next test).
 TEST(MemoryRefusal, MixtureTheParticleCountCannotGive) {
   const fs::path cfg = write_scratch("dust.toml", "[sample]\nparticles = 400\npsr = 1.0e6\n");
   const fs::path out = scratch() / "dust.h5";
