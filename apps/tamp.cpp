@@ -265,7 +265,8 @@ int main(int argc, char** argv) {
       if (run_opt.threads < 0) throw std::runtime_error("--threads must be >= 1");
       if (run_opt.threads == 0 && !std::getenv("OMP_NUM_THREADS")) {
         // Threads on a core another process uses wait at every barrier (3 a step), so a run
-        // on a busy core is many times slower (docs/reliability.md, "A loaded machine").
+        // on more threads than free cores is many times slower than on one
+        // (docs/reliability.md, "A loaded machine").
         // Results do not depend on the thread count.
         const int cores = omp_get_max_threads(), free = tamp::free_cores();
         if (free < cores)
