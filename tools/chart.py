@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Speed against accuracy: G0 error against run time for every knob of configs/studies/chart/.
 
-    tools/chart.py OUTDIR [--tamp build/tamp] [--jobs 1] [--no-run] [--png docs/img/chart.png]
+    tools/chart.py OUTDIR [--tamp TAMP] [--jobs 1] [--no-run] [--png OUTDIR/chart.png]
 
 Each folder of configs/studies/chart/ (low/, high/) is one mixture: base.toml holds the most
 accurate settings, reference.toml runs them with the linear and the dynamic probe, and every
@@ -33,9 +33,9 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from tamp_paths import CONFIGS, TAMP_HELP, default_tamp, tamp_command  # noqa: E402
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
-STUDY = ROOT / "configs" / "studies" / "chart"
+STUDY = CONFIGS / "studies" / "chart"
 MIXTURES = {"low": "PSR 2, FC 30 %", "high": "PSR 7.5, FC 30 %"}
 # Short labels of the knobs for the chart.
 SHORT = {
@@ -268,12 +268,15 @@ def table(mixture, points, scatter, failures):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("outdir", type=pathlib.Path)
-    ap.add_argument("--tamp", default=str(ROOT / "build" / "tamp"))
+    ap.add_argument("--tamp", default=default_tamp(), help=TAMP_HELP)
     ap.add_argument("--jobs", default="1")
     ap.add_argument("--no-run", action="store_true", help="only read finished sweeps")
-    ap.add_argument("--png", type=pathlib.Path, default=ROOT / "docs" / "img" / "chart.png")
+    ap.add_argument("--png", type=pathlib.Path, help="the chart (default: OUTDIR/chart.png)")
     ap.add_argument("--mixtures", nargs="*", default=list(MIXTURES))
     a = ap.parse_args()
+    png = a.png or a.outdir / "chart.png"
+    if not a.no_run:
+        a.tamp = tamp_command(a.tamp, "chart.py")
     panels = []
     for m in a.mixtures:
         if not (STUDY / m / "base.toml").exists():
@@ -284,8 +287,8 @@ def main():
         points, scatter, failures = points_of(m, a.outdir)
         table(m, points, scatter, failures)
         panels.append((points, scatter, MIXTURES.get(m, m)))
-    draw(panels, a.png)
-    print(f"\nchart: {a.png}")
+    draw(panels, png)
+    print(f"\nchart: {png}")
 
 
 if __name__ == "__main__":

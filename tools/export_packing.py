@@ -9,6 +9,7 @@ positions (the last row of /history wall_*), with coordinates shifted so the box
 A walls sample wrapped periodically has a seam where the wall layers meet: fine for timing
 contact kernels, not a periodic packing in equilibrium (say which one you benchmarked).
 """
+import argparse
 import os
 import sys
 
@@ -21,10 +22,12 @@ def fail(msg):
     sys.exit(1)
 
 
-def main(argv):
-    if len(argv) != 3:
-        fail("usage: export_packing.py RESULT.h5 OUT.txt")
-    src, out = argv[1], argv[2]
+def main():
+    ap = argparse.ArgumentParser(description="a tamp result's final particles as a packing file")
+    ap.add_argument("result", help="RESULT.h5 of tamp run")
+    ap.add_argument("out", help="OUT.txt: 'N Lx Ly Lz', then 'x y z r' per sphere (m)")
+    a = ap.parse_args()
+    src, out = a.result, a.out
     try:
         f = h5py.File(src, "r")
     except OSError as e:
@@ -61,4 +64,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    main(sys.argv)
+    main()

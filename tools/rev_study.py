@@ -5,23 +5,25 @@ prints one Markdown table per mixture: per boundary and N the seeds' mean G0, it
 deviation, the mean void ratio and CN_m, the deviation of the mean from the largest N's, and the
 smallest N from which every mean stays within 2 % of the largest N's.
 
-usage: tools/rev_study.py OUTDIR [--tamp build/tamp] [--jobs 1] [--no-run] [GRID.toml ...]
+usage: tools/rev_study.py OUTDIR [--tamp TAMP] [--jobs 1] [--no-run] [GRID.toml ...]
 A sweep is resumable: rerunning skips finished runs. Default grids: walls.toml, periodic.toml."""
 import argparse, json, pathlib, statistics, subprocess, sys
 
 import h5py
+from tamp_paths import CONFIGS, TAMP_HELP, default_tamp, tamp_command
 
-root = pathlib.Path(__file__).resolve().parent.parent
 ap = argparse.ArgumentParser()
 ap.add_argument('outdir')
-ap.add_argument('--tamp', default=str(root / 'build' / 'tamp'))
+ap.add_argument('--tamp', default=default_tamp(), help=TAMP_HELP)
 ap.add_argument('--jobs', default='1')
 ap.add_argument('--no-run', action='store_true', help='only read OUTDIR/<grid>/summary.csv')
 ap.add_argument('grids', nargs='*')
 a = ap.parse_intermixed_args()
-study = root / 'configs/studies/rev'
+study = CONFIGS / 'studies/rev'
 grids = [pathlib.Path(g) for g in a.grids] or [study / 'walls.toml', study / 'periodic.toml']
 out = pathlib.Path(a.outdir)
+if not a.no_run:
+    a.tamp = tamp_command(a.tamp, 'rev_study.py')
 
 
 def manifest_psr(grid):  # the grid's fixed sample.psr, else the base config's

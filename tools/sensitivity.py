@@ -2,19 +2,21 @@
 """Runs the sensitivity grids of configs/studies/sensitivity/ with `tamp sweep` and prints one
 Markdown table: each open choice of the protocol, its values, and G0, e, CN_m and wall time.
 
-usage: tools/sensitivity.py OUTDIR [--tamp build/tamp] [--jobs 2] [GRID.toml ...]
+usage: tools/sensitivity.py OUTDIR [--tamp TAMP] [--jobs 2] [GRID.toml ...]
 Every grid is a normal sweep (resumable: rerunning skips finished runs)."""
 import argparse, csv, pathlib, statistics, subprocess, sys
 
-root = pathlib.Path(__file__).resolve().parent.parent
+from tamp_paths import CONFIGS, TAMP_HELP, default_tamp, tamp_command
+
 ap = argparse.ArgumentParser()
 ap.add_argument('outdir')
-ap.add_argument('--tamp', default=str(root / 'build' / 'tamp'))
+ap.add_argument('--tamp', default=default_tamp(), help=TAMP_HELP)
 ap.add_argument('--jobs', default='2')
 ap.add_argument('grids', nargs='*')
 a = ap.parse_args()
 grids = [pathlib.Path(g) for g in a.grids] or sorted(
-    p for p in (root / 'configs/studies/sensitivity').glob('*.toml') if p.name != 'base.toml')
+    p for p in (CONFIGS / 'studies/sensitivity').glob('*.toml') if p.name != 'base.toml')
+a.tamp = tamp_command(a.tamp, 'sensitivity.py')
 out = pathlib.Path(a.outdir)
 out.mkdir(parents=True, exist_ok=True)
 rows = []
