@@ -186,7 +186,8 @@ int main(int argc, char** argv) {
   tamp::RunOptions run_opt;
   auto* run = app.add_subcommand("run", "generate, prepare and probe one sample; write OUT.h5");
   run->add_option("config", run_config, "TOML config file")->required();
-  run->add_option("-o,--output", run_out, "result file (default: CONFIG's name with .h5)");
+  run->add_option("-o,--output", run_out,
+                  "result file (default: CONFIG's file name with .h5, in the current directory)");
   run->add_option("--set", run_set, "override a config key: section.key=value (repeatable)");
   run->add_option("--threads", run_opt.threads,
                   "OpenMP threads (default: the cores no other process is using)");
@@ -274,14 +275,9 @@ int main(int argc, char** argv) {
         run_opt.threads = free;
       }
       tamp::Config cfg = tamp::load_config(run_config, run_set);
-      if (run_out.empty()) {
-        run_out = run_config;
-        const auto dot = run_out.rfind('.');
-        const auto slash = run_out.rfind('/');
-        if (dot != std::string::npos && (slash == std::string::npos || dot > slash))
-          run_out.resize(dot);
-        run_out += ".h5";
-      }
+      // In the current directory, not beside the config: an installed config's folder
+      // (/usr/share/tamp/configs) is not the user's to write.
+      if (run_out.empty()) run_out = std::filesystem::path(run_config).stem().string() + ".h5";
       run_opt.stop = &stop_signal;
       catch_stop_signals();
       try {
