@@ -103,6 +103,27 @@ if(TAMP_SANITIZE)
 endif()
 target_link_libraries(tamp PRIVATE tamp_runtime CLI11::CLI11)
 
+# Installed layout (docs/manual.md, "Install"): the tamp executable in bin/, the configs and the
+# Python tools in share/tamp/, each tool also a command bin/tamp-NAME (a relative link, so that
+# the tool finds share/tamp/configs/ from its real place, tools/tamp_paths.py), the docs in
+# share/doc/tamp/. Nothing installed refers to the source or build tree.
+include(GNUInstallDirs)
+install(TARGETS tamp RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+set(TAMP_DATADIR ${CMAKE_INSTALL_DATADIR}/tamp)
+install(DIRECTORY configs DESTINATION ${TAMP_DATADIR})
+install(FILES tools/tamp_paths.py DESTINATION ${TAMP_DATADIR}/tools)
+file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/commands)
+foreach(tool chart export_packing figures lammps_check rev_study sensitivity)
+  install(PROGRAMS tools/${tool}.py DESTINATION ${TAMP_DATADIR}/tools)
+  string(REPLACE _ - command tamp-${tool})
+  file(RELATIVE_PATH target /${CMAKE_INSTALL_BINDIR} /${TAMP_DATADIR}/tools/${tool}.py)
+  file(CREATE_LINK ${target} ${CMAKE_BINARY_DIR}/commands/${command} SYMBOLIC)
+  install(FILES ${CMAKE_BINARY_DIR}/commands/${command} DESTINATION ${CMAKE_INSTALL_BINDIR})
+endforeach()
+file(GLOB TAMP_DOCS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/docs/*.md)
+install(FILES README.md ${TAMP_DOCS} DESTINATION ${CMAKE_INSTALL_DOCDIR})
+install(DIRECTORY docs/img docs/reproduction DESTINATION ${CMAKE_INSTALL_DOCDIR})
+
 if(TAMP_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
@@ -141,6 +162,10 @@ if(TAMP_TESTS)
   # tools/debian-packages.txt) against a 400-sphere periodic sample's stress and G0.
   add_test(NAME LammpsCheck.TinyPeriodicPacking
            COMMAND bash ${CMAKE_SOURCE_DIR}/tools/lammps_check_ci.sh $<TARGET_FILE:tamp>)
+  # The install rules: the installed tamp and tools run from outside the source tree.
+  add_test(NAME Install.RunsOutsideTheSourceTree
+           COMMAND bash ${CMAKE_SOURCE_DIR}/tools/check_install.sh ${CMAKE_COMMAND}
+                   ${CMAKE_BINARY_DIR})
   include(GoogleTest)
   # Tests run side by side under ctest -j: one OpenMP thread each unless a test asks for more.
   # (One variable only: gtest_discover_tests passes a list's further items on as property
