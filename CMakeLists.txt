@@ -195,3 +195,30 @@ if(TAMP_BENCH)
     target_link_libraries(tamp_bench PRIVATE tamp_runtime benchmark::benchmark)
   endif()
 endif()
+
+# `cpack -G DEB` in the build directory: build/tamp_VERSION_amd64.deb (docs/manual.md, "Install").
+# dpkg-shlibdeps (dpkg-dev) derives Depends from the libraries the executable links; the Python
+# tools' modules are Recommends, as tamp itself runs without them.
+set(CPACK_PACKAGE_NAME tamp)
+set(CPACK_PACKAGE_CONTACT "tamp developers <dev@tamp.invalid>")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY
+    "DEM engine for the small-strain shear stiffness of granular mixtures")
+set(CPACK_DEBIAN_PACKAGE_DESCRIPTION [[
+tamp generates a gap-graded sphere mixture, compresses it isotropically with
+servo-controlled walls (or a periodic cell) to a confining stress, probes it
+with a drained triaxial test at shear strain 1e-5 and measures the small-strain
+shear modulus G0, the void ratio and the mechanical coordination number.
+It runs sweeps over mixtures (local jobs, shards or MPI) and fits the Cu^m
+model; the commands tamp-figures, tamp-chart, tamp-export-packing,
+tamp-lammps-check, tamp-rev-study and tamp-sensitivity draw and check the
+results.]])
+set(CPACK_DEBIAN_PACKAGE_SECTION science)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "python3, python3-numpy, python3-h5py, python3-matplotlib")
+# lammps and python3-scipy: tamp-lammps-check; openmpi-bin: mpirun, for `tamp sweep` under MPI.
+set(CPACK_DEBIAN_PACKAGE_SUGGESTS "lammps, python3-scipy, openmpi-bin")
+set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA ${CMAKE_SOURCE_DIR}/tools/debian/prerm)
+set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)
+set(CPACK_STRIP_FILES ON)
+include(CPack)
