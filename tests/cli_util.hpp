@@ -32,13 +32,17 @@ inline std::string slurp(const std::filesystem::path& p) {
   return s.str();
 }
 
-// `launcher` (e.g. "mpirun -np 2 ") goes in front of the executable.
-inline CliResult run_tamp(const std::string& args, const std::string& launcher = "") {
+// One shell command line (a single command: the redirections apply to its last part).
+inline CliResult run_command(const std::string& command_line) {
   const auto out = scratch() / "stdout", err = scratch() / "stderr";
-  const std::string cmd =
-      launcher + std::string(TAMP_BINARY) + " " + args + " >" + out.string() + " 2>" + err.string();
+  const std::string cmd = command_line + " >" + out.string() + " 2>" + err.string();
   const int rc = std::system(cmd.c_str());
   return {WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, slurp(out), slurp(err)};
+}
+
+// `launcher` (e.g. "mpirun -np 2 ") goes in front of the executable.
+inline CliResult run_tamp(const std::string& args, const std::string& launcher = "") {
+  return run_command(launcher + std::string(TAMP_BINARY) + " " + args);
 }
 
 inline std::filesystem::path write_scratch(const std::string& name, const std::string& text) {
