@@ -103,6 +103,27 @@ if(TAMP_SANITIZE)
 endif()
 target_link_libraries(tamp PRIVATE tamp_runtime CLI11::CLI11)
 
+# Installed layout (docs/manual.md, "Install"): the tamp executable in bin/, the configs and the
+# Python tools in share/tamp/, each tool also a command bin/tamp-NAME (a relative link, so that
+# the tool finds share/tamp/configs/ from its real place, tools/tamp_paths.py), the docs in
+# share/doc/tamp/. Nothing installed refers to the source or build tree.
+include(GNUInstallDirs)
+install(TARGETS tamp RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+set(TAMP_DATADIR ${CMAKE_INSTALL_DATADIR}/tamp)
+install(DIRECTORY configs DESTINATION ${TAMP_DATADIR})
+install(FILES tools/tamp_paths.py DESTINATION ${TAMP_DATADIR}/tools)
+file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/commands)
+foreach(tool chart export_packing figures lammps_check rev_study sensitivity)
+  install(PROGRAMS tools/${tool}.py DESTINATION ${TAMP_DATADIR}/tools)
+  string(REPLACE _ - command tamp-${tool})
+  file(RELATIVE_PATH target /${CMAKE_INSTALL_BINDIR} /${TAMP_DATADIR}/tools/${tool}.py)
+  file(CREATE_LINK ${target} ${CMAKE_BINARY_DIR}/commands/${command} SYMBOLIC)
+  install(FILES ${CMAKE_BINARY_DIR}/commands/${command} DESTINATION ${CMAKE_INSTALL_BINDIR})
+endforeach()
+file(GLOB TAMP_DOCS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/docs/*.md)
+install(FILES README.md ${TAMP_DOCS} DESTINATION ${CMAKE_INSTALL_DOCDIR})
+install(DIRECTORY docs/img docs/reproduction DESTINATION ${CMAKE_INSTALL_DOCDIR})
+
 if(TAMP_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
@@ -141,6 +162,10 @@ if(TAMP_TESTS)
   # tools/debian-packages.txt) against a 400-sphere periodic sample's stress and G0.
   add_test(NAME LammpsCheck.TinyPeriodicPacking
            COMMAND bash ${CMAKE_SOURCE_DIR}/tools/lammps_check_ci.sh $<TARGET_FILE:tamp>)
+  # The install rules: the installed tamp and tools run from outside the source tree.
+  add_test(NAME Install.RunsOutsideTheSourceTree
+           COMMAND bash ${CMAKE_SOURCE_DIR}/tools/check_install.sh ${CMAKE_COMMAND}
+                   ${CMAKE_BINARY_DIR})
   include(GoogleTest)
   # Tests run side by side under ctest -j: one OpenMP thread each unless a test asks for more.
   # (One variable only: gtest_discover_tests passes a list's further items on as property
@@ -170,3 +195,30 @@ if(TAMP_BENCH)
     target_link_libraries(tamp_bench PRIVATE tamp_runtime benchmark::benchmark)
   endif()
 endif()
+
+# `cpack -G DEB` in the build directory: build/tamp_VERSION_amd64.deb (docs/manual.md, "Install").
+# dpkg-shlibdeps (dpkg-dev) derives Depends from the libraries the executable links; the Python
+# tools' modules are Recommends, as tamp itself runs without them.
+set(CPACK_PACKAGE_NAME tamp)
+set(CPACK_PACKAGE_CONTACT "tamp developers <dev@tamp.invalid>")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY
+    "DEM engine for the small-strain shear stiffness of granular mixtures")
+set(CPACK_DEBIAN_PACKAGE_DESCRIPTION [[
+tamp generates a gap-graded sphere mixture, compresses it isotropically with
+servo-controlled walls (or a periodic cell) to a confining stress, probes it
+with a drained triaxial test at shear strain 1e-5 and measures the small-strain
+shear modulus G0, the void ratio and the mechanical coordination number.
+It runs sweeps over mixtures (local jobs, shards or MPI) and fits the Cu^m
+model; the commands tamp-figures, tamp-chart, tamp-export-packing,
+tamp-lammps-check, tamp-rev-study and tamp-sensitivity draw and check the
+results.]])
+set(CPACK_DEBIAN_PACKAGE_SECTION science)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "python3, python3-numpy, python3-h5py, python3-matplotlib")
+# lammps and python3-scipy: tamp-lammps-check; openmpi-bin: mpirun, for `tamp sweep` under MPI.
+set(CPACK_DEBIAN_PACKAGE_SUGGESTS "lammps, python3-scipy, openmpi-bin")
+set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA ${CMAKE_SOURCE_DIR}/tools/debian/prerm)
+set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)
+set(CPACK_STRIP_FILES ON)
+include(CPack)
