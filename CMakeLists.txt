@@ -113,7 +113,7 @@ set(TAMP_DATADIR ${CMAKE_INSTALL_DATADIR}/tamp)
 install(DIRECTORY configs DESTINATION ${TAMP_DATADIR})
 install(FILES tools/tamp_paths.py DESTINATION ${TAMP_DATADIR}/tools)
 file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/commands)
-foreach(tool chart export_packing figures lammps_check rev_study sensitivity)
+foreach(tool chart export_packing figures lammps_check rev_study sensitivity stress_study)
   install(PROGRAMS tools/${tool}.py DESTINATION ${TAMP_DATADIR}/tools)
   string(REPLACE _ - command tamp-${tool})
   file(RELATIVE_PATH target /${CMAKE_INSTALL_BINDIR} /${TAMP_DATADIR}/tools/${tool}.py)
@@ -209,9 +209,8 @@ servo-controlled walls (or a periodic cell) to a confining stress, probes it
 with a drained triaxial test at shear strain 1e-5 and measures the small-strain
 shear modulus G0, the void ratio and the mechanical coordination number.
 It runs sweeps over mixtures (local jobs, shards or MPI) and fits the Cu^m
-model; the commands tamp-figures, tamp-chart, tamp-export-packing,
-tamp-lammps-check, tamp-rev-study and tamp-sensitivity draw and check the
-results.]])
+model; the tamp-* commands (tamp-figures, tamp-chart, tamp-lammps-check and
+the study scripts) draw and check the results.]])
 set(CPACK_DEBIAN_PACKAGE_SECTION science)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <filesystem>
 #include <regex>
 #include <sstream>
 #include <string>
@@ -75,9 +76,15 @@ std::string help_of(const std::string& command) {
   return r.out;
 }
 
-const std::vector<std::string> kTools = {"tools/figures.py",      "tools/chart.py",
-                                         "tools/lammps_check.py", "tools/rev_study.py",
-                                         "tools/sensitivity.py",  "tools/export_packing.py"};
+// Every script of tools/ a user runs: each *.py but the module the others import.
+std::vector<std::string> tools() {
+  std::vector<std::string> out;
+  for (const auto& e : std::filesystem::directory_iterator(std::string(TAMP_SOURCE_DIR) + "/tools"))
+    if (e.path().extension() == ".py" && e.path().filename() != "tamp_paths.py")
+      out.push_back("tools/" + e.path().filename().string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
 
 }  // namespace
 
@@ -87,7 +94,9 @@ TEST(Manual, EveryOptionOfEveryCommandIsDocumented) {
   const std::string top = help_of("");
   std::vector<std::string> commands = subcommands(top);
   ASSERT_GE(commands.size(), 6u) << top;
-  commands.insert(commands.end(), kTools.begin(), kTools.end());
+  const std::vector<std::string> scripts = tools();
+  ASSERT_GE(scripts.size(), 6u);
+  commands.insert(commands.end(), scripts.begin(), scripts.end());
   for (const std::string& command : commands) {
     SCOPED_TRACE(command);
     const std::string text = paragraph(manual, command);

@@ -32,9 +32,12 @@ grep -q '"G0":' run.json || fail "tamp run: no G0 in its JSON line"
 "$BIN/tamp-export-packing" tiny.h5 pack.txt > /dev/null
 [ "$(head -c 4 pack.txt)" = "400 " ] || fail "tamp-export-packing: pack.txt does not start '400 '"
 
-for tool in chart export-packing figures lammps-check rev-study sensitivity; do
-  "$BIN/tamp-$tool" --help > /dev/null || fail "tamp-$tool --help failed"
+tools=0
+for cmd in "$BIN"/tamp-*; do
+  "$cmd" --help > /dev/null || fail "$(basename "$cmd") --help failed"
+  tools=$((tools + 1))
 done
+[ "$tools" -ge 6 ] || fail "only $tools tamp-* commands installed in $BIN"
 # The tools' own view of where they are: as the installed command tamp-chart would see it.
 paths=$(/usr/bin/python3 -c 'import sys; sys.argv[0] = sys.argv[1]; sys.path.insert(0, sys.argv[2])
 import tamp_paths; print(tamp_paths.CONFIGS, tamp_paths.default_tamp())' \
