@@ -7,24 +7,9 @@
 #include <string>
 
 #include "kernels/pair_forces_simd.hpp"
+#include "runtime/scene_builder.hpp"
 
 namespace tamp {
-
-Scene scene_from_packing(const Packing& p, ContactModel model, double skin) {
-  Scene s;
-  s.ps.resize(static_cast<std::int64_t>(p.size()));
-  for (std::size_t i = 0; i < p.size(); ++i) {
-    s.ps.x[i] = p.x[i];
-    s.ps.y[i] = p.y[i];
-    s.ps.z[i] = p.z[i];
-    s.ps.set_sphere(static_cast<std::int64_t>(i), p.r[i], s.density);
-  }
-  s.domain.periodic = {true, true, true};
-  s.domain.length = p.box;
-  s.skin = skin;
-  s.set_model(model);
-  return s;
-}
 
 BenchResult run_bench_scene(const Packing& p, const BenchOptions& o) {
   if (o.mode != "frictionless" && o.mode != "mindlin")
@@ -42,9 +27,16 @@ BenchResult run_bench_scene(const Packing& p, const BenchOptions& o) {
   const double skin = o.skin_factor * 2.0 * rsum / static_cast<double>(p.size());
   const ContactModel model =
       o.mode == "frictionless" ? ContactModel::Frictionless : ContactModel::MindlinNoSlip;
-  Scene s = scene_from_packing(p, model, skin);
+  // The paper's material in the packing's box, as a fixed periodic cell.
+  SceneSpec spec;
+  spec.box = p.box;
+  spec.boundary = Boundary::PeriodicCell;
+  spec.cell_shrinks = false;
+  spec.skin = skin;
+  spec.near_factor = o.near_factor;
+  spec.model = model;
+  Scene s = build_scene({p.x, p.y, p.z, p.r}, spec);
   s.grid.multilevel = o.multilevel;
-  s.near_skin = o.near_factor * skin;
   if (o.simd != "auto" && o.simd != "off" && o.simd != "sse2" && o.simd != "avx2" &&
       o.simd != "avx512f")
     throw std::runtime_error("--simd must be auto, off, sse2, avx2 or avx512f, got '" + o.simd +

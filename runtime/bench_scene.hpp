@@ -30,8 +30,6 @@ struct BenchResult {
   std::string kernel;  // the pair kernel that ran: scalar or the SIMD ISA
 };
 
-// The scene the paper's material gives a packing: G = 29 GPa, nu = 0.15, rho = 2650, periodic.
-Scene scene_from_packing(const Packing& p, ContactModel model, double skin);
 BenchResult run_bench_scene(const Packing& p, const BenchOptions& o);
 
 }  // namespace tamp

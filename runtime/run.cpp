@@ -21,6 +21,7 @@
 #include "runtime/resources.hpp"
 #include "runtime/result_io.hpp"
 #include "runtime/scene.hpp"
+#include "runtime/scene_builder.hpp"
 
 namespace tamp {
 namespace {
@@ -32,16 +33,7 @@ struct Built {
   long n_coarse = 0, n_fines = 0;
 };
 
-void set_material(Scene& s, const MaterialConfig& m) {
-  s.density = m.density;
-  s.material.shear_modulus = m.shear_modulus;
-  s.material.poisson_ratio = m.poisson_ratio;
-  s.material.friction = m.friction;
-  s.material.normal_damping = m.normal_damping;
-  s.material.tangential_damping = m.tangential_damping;
-}
-
-Built build_scene(const Config& cfg) {
+Built sample_scene(const Config& cfg) {
   Built b;
   const SampleConfig& sc = cfg.sample;
   std::vector<double> x, y, z, r;
@@ -96,46 +88,17 @@ Built build_scene(const Config& cfg) {
     b.n_coarse = m.n_coarse;
     b.n_fines = m.n_fines;
   }
-  Scene& s = b.scene;
-  set_material(s, cfg.material);
-  s.ps.resize(static_cast<std::int64_t>(r.size()));
-  for (std::size_t i = 0; i < r.size(); ++i) {
-    s.ps.x[i] = x[i], s.ps.y[i] = y[i], s.ps.z[i] = z[i];
-    s.ps.set_sphere(static_cast<std::int64_t>(i), r[i], s.density);
-    s.ps.fraction[i] = frac[i];
+  SceneSpec spec;
+  spec.box = box;
+  spec.boundary = sc.boundary == "periodic" ? Boundary::PeriodicCell : Boundary::Walls;
+  set_material(spec, cfg.material);
+  spec.skin = cfg.prepare.skin;
+  try {
+    b.scene = build_scene({x, y, z, r, frac}, spec);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(cfg.source + ": sample.boundary: " + e.what() +
+                             "; use more particles (sample.particles) or \"walls\"");
   }
-  // Automatic skin: starts at 0.2 rmin and adapts up to 1.6 rmin, so that fast rattlers (FIRE)
-  // do not force a rebuild every few dozen steps while quasi-static stages keep a thin one.
-  const double rmin = *std::min_element(r.begin(), r.end());
-  s.skin = cfg.prepare.skin > 0 ? cfg.prepare.skin : 0.2 * rmin;
-  if (cfg.prepare.skin <= 0) s.skin_min = 0.2 * rmin, s.skin_max = 1.6 * rmin;
-  // Near list: a quarter of the skin to start, adapting between 0.02 rmin (a quasi-static
-  // probe) and 0.8 rmin (FIRE's rattlers).
-  s.near_skin = 0.25 * s.skin;
-  if (cfg.prepare.skin <= 0) s.near_min = 0.02 * rmin, s.near_max = 0.8 * rmin;
-  if (sc.boundary == "periodic") {
-    // The cell [0, box) replaces the walls; compression shrinks it, at most to the densest
-    // sphere packing (0.74), and the pair list needs an edge of twice the cut-off.
-    s.domain.periodic = {true, true, true};
-    s.domain.lo = {0.0, 0.0, 0.0};
-    s.domain.length = box;
-    const double rmax = *std::max_element(r.begin(), r.end());
-    double solid = 0.0;
-    for (double ri : r) solid += sphere_volume(ri);
-    const double densest = std::min({box[0], box[1], box[2]}) *
-                           std::cbrt(solid / (box[0] * box[1] * box[2]) / 0.74);
-    const double need = 2.0 * (2.0 * rmax + s.skin);
-    if (densest < need)
-      throw std::runtime_error(
-          cfg.source + ": sample.boundary: a periodic cell of " + std::to_string(r.size()) +
-          " spheres would shrink to an edge of " + std::to_string(densest) +
-          " m, below twice the contact cut-off 2 (2 r_max + skin) = " + std::to_string(need) +
-          " m; use more particles (sample.particles) or \"walls\"");
-  } else {
-    s.has_walls = true;
-    s.walls.position = {0.0, box[0], 0.0, box[1], 0.0, box[2]};
-  }
-  s.set_model(ContactModel::Frictionless);
   return b;
 }
 
@@ -475,7 +438,7 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
                  ckpt.c_str());
   }
   if (!resumed) {
-    Built b = build_scene(cfg);
+    Built b = sample_scene(cfg);
     r.scene = std::move(b.scene);
     if (cfg.prepare.mass_scaling > 1.0 && cfg.prepare.masses == "true")
       set_inertia(r.scene, cfg.prepare.mass_scaling);
