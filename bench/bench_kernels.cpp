@@ -17,6 +17,7 @@
 #include "kernels/walls.hpp"
 #include "runtime/mixture.hpp"
 #include "runtime/scene.hpp"
+#include "runtime/scene_builder.hpp"
 
 using namespace tamp;
 
@@ -30,17 +31,15 @@ Scene mixture_scene(long n, double psr) {
   spec.particles = n;
   spec.initial_solid_fraction = 0.6;
   spec.coarse_diameter = 0.015;
-  Mixture m = generate_mixture(spec);
-  Scene s;
-  s.ps.resize(n);
-  for (long i = 0; i < n; ++i) {
-    s.ps.x[i] = m.x[i], s.ps.y[i] = m.y[i], s.ps.z[i] = m.z[i];
-    s.ps.set_sphere(i, m.radius[i], s.density);
-  }
-  s.domain.periodic = {true, true, true};
-  s.domain.length = {m.box_edge, m.box_edge, m.box_edge};
-  s.skin = 0.1 * spec.coarse_diameter / psr;
-  return s;
+  const Mixture m = generate_mixture(spec);
+  // A fixed skin and no near list: the kernels run over the Verlet list.
+  SceneSpec sc;
+  sc.box = {m.box_edge, m.box_edge, m.box_edge};
+  sc.boundary = Boundary::PeriodicCell;
+  sc.cell_shrinks = false;
+  sc.skin = 0.1 * spec.coarse_diameter / psr;
+  sc.near_factor = 0.0;
+  return build_scene({m.x, m.y, m.z, m.radius, m.fraction}, sc);
 }
 
 void BM_PairListBuild(benchmark::State& st) {
