@@ -20,10 +20,12 @@
 
 #include <cmath>
 #include <string>
+#include <vector>
 
 #include "runtime/linear_probe.hpp"
 
 #include "runtime/scene.hpp"
+#include "runtime/scene_builder.hpp"
 #include "test_util.hpp"
 
 namespace tamp::test {
@@ -63,22 +65,32 @@ inline ScClosedForm sc_closed_form(int n, double R, double sigma0, double gamma,
   return {G0, G0t, G0lin, L * L * L / vs - 1, L};
 }
 
+// Spheres of radius R at the lattice sites (site[ix], site[iy], site[iz]) in a box of the given
+// edge, in the scene the builder makes of them: a fixed skin of 0.05 R, no near list, and the
+// store never reordered (the tests address spheres by index).
+inline Scene sc_lattice_scene(const std::vector<double>& site, double edge, double R,
+                              Boundary boundary) {
+  const std::size_t n = site.size(), count = n * n * n;
+  std::vector<double> x(count), y(count), z(count), r(count, R);
+  std::size_t k = 0;
+  for (std::size_t ix = 0; ix < n; ++ix)
+    for (std::size_t iy = 0; iy < n; ++iy)
+      for (std::size_t iz = 0; iz < n; ++iz, ++k) x[k] = site[ix], y[k] = site[iy], z[k] = site[iz];
+  SceneSpec spec;
+  spec.box = {edge, edge, edge};
+  spec.boundary = boundary;
+  spec.skin = 0.05 * R;
+  spec.near_factor = 0.0;
+  Scene s = build_scene({x, y, z, r}, spec);
+  s.reorder_every = 0;
+  return s;
+}
+
 // n^3 touching spheres of radius R in a simple cubic lattice, walls touching the outer layer.
 inline Scene sc_crystal(int n, double R) {
-  Scene s = empty_scene(n * n * n, false, 1.0);
-  int k = 0;
-  for (int ix = 0; ix < n; ++ix)
-    for (int iy = 0; iy < n; ++iy)
-      for (int iz = 0; iz < n; ++iz, ++k) {
-        s.ps.set_sphere(k, R, s.density);
-        s.ps.x[k] = R + 2 * R * ix;
-        s.ps.y[k] = R + 2 * R * iy;
-        s.ps.z[k] = R + 2 * R * iz;
-      }
-  s.has_walls = true;
-  s.walls.position = {0, 2 * R * n, 0, 2 * R * n, 0, 2 * R * n};
-  s.skin = 0.05 * R;
-  return s;
+  std::vector<double> site(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) site[i] = R + 2 * R * i;
+  return sc_lattice_scene(site, 2 * R * n, R, Boundary::Walls);
 }
 
 // The same crystal in a periodic cell (tests/test_periodic.cpp): every contact is a
@@ -130,18 +142,9 @@ inline ScPeriodicClosedForm sc_periodic_closed_form(double R, double sigma0, dou
 // n^3 spheres of radius R on a simple cubic lattice of spacing a filling a periodic cell of
 // edge n a (sites at (i + 1/2) a).
 inline Scene sc_periodic_crystal(int n, double R, double a) {
-  Scene s = empty_scene(n * n * n, true, n * a);
-  int k = 0;
-  for (int ix = 0; ix < n; ++ix)
-    for (int iy = 0; iy < n; ++iy)
-      for (int iz = 0; iz < n; ++iz, ++k) {
-        s.ps.set_sphere(k, R, s.density);
-        s.ps.x[k] = (ix + 0.5) * a;
-        s.ps.y[k] = (iy + 0.5) * a;
-        s.ps.z[k] = (iz + 0.5) * a;
-      }
-  s.skin = 0.05 * R;
-  return s;
+  std::vector<double> site(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) site[i] = (i + 0.5) * a;
+  return sc_lattice_scene(site, n * a, R, Boundary::PeriodicCell);
 }
 
 // The drained stiffness of a simple cubic crystal: a chain's stress changes only with its own

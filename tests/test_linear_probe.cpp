@@ -157,7 +157,7 @@ TEST(LinearProbe, AgreesWithDynamicProbeOnMixtureAtStrain1e6) {
   EXPECT_NEAR(r.probe.G0 / e.G0, 1.0, 0.01) << "linear " << r.probe.G0 << " extension " << e.G0;
   EXPECT_LT(e.gamma, -1e-6 * 0.999);
   EXPECT_NEAR(r.probe.G0_contact / r.probe.G0, 1.0, 1e-3);
-  EXPECT_GT(r.network.removed_few_contacts, 0);  // this sample has rattlers (Np0 = 93)
+  EXPECT_GT(r.network.removed_few_contacts, 0);  // this sample has rattlers (Np0 = 116)
   EXPECT_LT(r.residual, 1e-9);
   std::printf("mixture: linear G0 %.6e, dynamic G0 at +1e-6 %.6e, at -1e-6 %.6e\n", r.probe.G0,
               d.G0, e.G0);
@@ -165,7 +165,7 @@ TEST(LinearProbe, AgreesWithDynamicProbeOnMixtureAtStrain1e6) {
 
 // The drained stiffness of a mixture (tiny.toml's sample, FIRE, walls and periodic cell): its
 // probe along x and along y is the probe of the sample turned so that that axis lies along z,
-// to the solver's tolerance (scaled residual 1e-10; measured 1.0-1.4e-9 between walls, where a
+// to the solver's tolerance (scaled residual 1e-10; measured 1.9-3.3e-9 between walls, where a
 // wrong load case would be off by sigma0 / G0 ~ 1e-3); each lateral case's contact stress is
 // the stress applied (the prepared state is an equilibrium: Love-Weber = boundary stress); C is
 // symmetric (reciprocity) up to the pre-stress's deviation from isotropy.

@@ -29,7 +29,7 @@ double min_radius(const Scene& s) {
 
 // A mixture with random velocities of up to 1 m/s: spheres fly, collide and rattle.
 Scene moving_mixture(bool periodic, ContactModel m) {
-  Scene s = test::mixture_scene(test::tiny_mixture(), periodic);
+  Scene s = test::mixture_scene(test::tiny_mixture(), periodic, /*fixed_skin=*/true);
   s.set_model(m);
   const double rmin = min_radius(s);
   s.dt = 0.2 * rayleigh_time(rmin, s.density, s.material.shear_modulus, s.material.poisson_ratio);
@@ -136,7 +136,7 @@ TEST(NearList, StepMeasuresItsDisplacementAsTheOwnPass) {
 
 TEST(NearList, FilterKeepsExactlyThePairsWithinTheNearSkin) {
   for (bool periodic : {false, true}) {
-    Scene s = test::mixture_scene(test::tiny_mixture(400, 0.55), periodic);
+    Scene s = test::mixture_scene(test::tiny_mixture(400, 0.55), periodic, /*fixed_skin=*/true);
     s.skin = 0.8 * min_radius(s);
     s.rebuild();
     const double near = 0.1 * min_radius(s);

@@ -136,7 +136,7 @@ TEST_P(PeriodicServo, ReachesTargetStressOnLattice) {
 }
 
 // The same on a mixture (100 spheres, PSR 2, FC 30 %, from a dense cloud: damped dynamics
-// takes about 140 000 steps) with the default criteria: the cell's stress within the
+// takes about 200 000 steps) with the default criteria: the cell's stress within the
 // tolerance on every axis, the cell smaller, and no wall contact.
 TEST_P(PeriodicServo, ReachesTargetStressOnMixture) {
   Scene s = test::periodic_mixture(test::tiny_mixture(100, 0.55));

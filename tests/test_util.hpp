@@ -8,10 +8,13 @@
 
 #include "runtime/mixture.hpp"
 #include "runtime/scene.hpp"
+#include "runtime/scene_builder.hpp"
 
 namespace tamp::test {
 
-// Paper material (Table 1): G = 29 GPa, nu = 0.15, rho = 2650 kg/m^3.
+// n spheres to place by hand (radius 0 until set_sphere) in open space, or in a periodic cell
+// of edge box: the paper's material (Table 1: G = 29 GPa, nu = 0.15, rho = 2650 kg/m^3), no
+// skin, and the store never reordered. Scenes of given spheres come from build_scene.
 inline Scene empty_scene(std::int64_t n, bool periodic, double box) {
   Scene s;
   s.ps.resize(n);
@@ -38,31 +41,21 @@ inline void random_spheres(Scene& s, double L, double rmin, double size_ratio, s
   }
 }
 
-// A generated mixture between six walls at its box (or in a periodic cell of that box), as
-// `tamp run` builds it (paper material, frictionless, skin 0.2 x the smallest radius), ready
-// for relax_overlaps and compression.
-inline Scene mixture_scene(const MixtureSpec& spec, bool periodic) {
+// A generated mixture between six walls at its box (or in a periodic cell of that box), the
+// scene `tamp run` builds (runtime/scene_builder.hpp: paper material, frictionless, the
+// automatic adaptive skin and near list), ready for relax_overlaps and compression.
+// fixed_skin: a skin of 0.2 r_min throughout and no near list instead, for the tests of the
+// lists themselves, which set their skins by hand and compare with and without a near list.
+inline Scene mixture_scene(const MixtureSpec& spec, bool periodic, bool fixed_skin = false) {
   const Mixture m = generate_mixture(spec);
-  const auto n = static_cast<std::int64_t>(m.radius.size());
-  Scene s;
-  s.ps.resize(n);
-  double rmin = m.radius[0];
-  for (std::int64_t i = 0; i < n; ++i) {
-    s.ps.x[i] = m.x[i], s.ps.y[i] = m.y[i], s.ps.z[i] = m.z[i];
-    s.ps.set_sphere(i, m.radius[i], s.density);
-    s.ps.fraction[i] = m.fraction[i];
-    rmin = std::min(rmin, m.radius[i]);
+  SceneSpec sc;
+  sc.box = {m.box_edge, m.box_edge, m.box_edge};
+  sc.boundary = periodic ? Boundary::PeriodicCell : Boundary::Walls;
+  if (fixed_skin) {
+    sc.skin = 0.2 * *std::min_element(m.radius.begin(), m.radius.end());
+    sc.near_factor = 0.0;
   }
-  if (periodic) {
-    s.domain.periodic = {true, true, true};
-    s.domain.length = {m.box_edge, m.box_edge, m.box_edge};
-  } else {
-    s.has_walls = true;
-    s.walls.position = {0.0, m.box_edge, 0.0, m.box_edge, 0.0, m.box_edge};
-  }
-  s.skin = 0.2 * rmin;
-  s.set_model(ContactModel::Frictionless);
-  return s;
+  return build_scene({m.x, m.y, m.z, m.radius, m.fraction}, sc);
 }
 inline Scene walled_mixture(const MixtureSpec& spec) { return mixture_scene(spec, false); }
 // The tests' standard mixture: configs/ci/tiny.toml's PSR 2, FC 30 %, seed 3 (400 spheres;
