@@ -50,20 +50,6 @@ void expect_stopped(const test::CliResult& r, const fs::path& out,
   EXPECT_FALSE(fs::exists(out));
 }
 
-// configs/ci/tiny.toml's sample (400 spheres, PSR 2, FC 30 %, seed 3) prepared as `tamp run`
-// prepares it: 1000 relaxation steps, then FIRE to an unbalanced ratio of 1e-4.
-Scene prepared_tiny() {
-  Scene s = test::walled_mixture(test::tiny_mixture());
-  History h;
-  Progress pr(false);
-  PrepareSettings p;
-  p.relax_steps = 1000;
-  p.unbalanced_ratio = 1e-4;
-  relax_overlaps(s, p, h, pr);
-  compress_fire(s, p, h, pr);
-  return s;
-}
-
 // A copy of s (walls, skin, material) with spheres (x, y, z, r) added or only some kept.
 Scene copy_with(const Scene& s, const std::vector<std::int64_t>& keep,
                 const std::vector<std::array<double, 4>>& extra) {
@@ -256,7 +242,7 @@ TEST(FailureModes, LinearProbeRefusesNegativePivotsThatMoveG0) {
 // finite and that of the same sample without the triangle, and that of the sample reduced to
 // the particles it kept.
 TEST(FailureModes, LinearProbeRemovesFloatersAndRattlers) {
-  const Scene s = prepared_tiny();
+  const Scene s = test::prepared_tiny();
   const auto v = largest_void(s);
   ASSERT_GT(v[3], 0.0);
   // Three spheres of radius rho, centres 1.8 rho apart (pairwise overlap 0.2 rho), within the
@@ -301,7 +287,7 @@ TEST(FailureModes, LinearProbeRemovesFloatersAndRattlers) {
 // overlaps (1e-6 m) but not against their increments (strain x branch, ~1e-7 m). The numbers
 // are in docs/methods.md; the test holds them to that reading.
 TEST(FailureModes, FloatPositionsAtTheProbeStrainQuantified) {
-  const Scene s = prepared_tiny();
+  const Scene s = test::prepared_tiny();
   const double gamma = 1e-5;
   // The probe's deformation, affine: axial strain 2/3 gamma, lateral -1/3 gamma each (so
   // e1 - (e2 + e3) / 2 = gamma), about the box centre.

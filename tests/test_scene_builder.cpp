@@ -6,7 +6,6 @@
 #include <stdexcept>
 #include <string>
 
-#include "runtime/protocol.hpp"
 #include "runtime/result_io.hpp"
 #include "runtime/run.hpp"
 #include "scratch_dir.hpp"
@@ -59,22 +58,15 @@ TEST(SceneBuilder, RefusesShrinkingCellTooSmallForThePairList) {
   EXPECT_NO_THROW(build_scene({m.x, m.y, m.z, m.radius, m.fraction}, spec));
 }
 
-// configs/ci/tiny.toml's sample prepared by the tests' helpers (relax, FIRE to tiny.toml's
-// criteria) is the state `tamp run` stores as /prepared, bit for bit: one scene builder.
+// configs/ci/tiny.toml's sample prepared by the tests' helpers is the state `tamp run` stores
+// as /prepared, bit for bit: one scene builder.
 TEST(SceneBuilder, TestsPrepareTheSampleTampRunPrepares) {
   const std::string out = (test::unique_temp_dir("tamp_scene_builder") / "tiny.h5").string();
   run_protocol(load_config(std::string(TAMP_SOURCE_DIR) + "/configs/ci/tiny.toml",
                            {"probe.method=\"linear\""}),
                out, 1);
   const ResultData r = read_result(out);
-  Scene s = test::walled_mixture(test::tiny_mixture());
-  History h;
-  Progress pr(false);
-  PrepareSettings p;
-  p.relax_steps = 1000;
-  p.unbalanced_ratio = 1e-4;
-  relax_overlaps(s, p, h, pr);
-  compress_fire(s, p, h, pr);
+  const Scene s = test::prepared_tiny();
   ASSERT_EQ(r.prepared_x.size(), static_cast<std::size_t>(s.ps.n));
   for (std::int64_t i = 0; i < s.ps.n; ++i) {
     const std::int32_t id = s.ps.id[i];

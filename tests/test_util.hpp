@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "runtime/mixture.hpp"
+#include "runtime/protocol.hpp"
 #include "runtime/scene.hpp"
 #include "runtime/scene_builder.hpp"
 
@@ -70,6 +71,20 @@ inline MixtureSpec tiny_mixture(long particles = 400, double initial_solid_fract
   return m;
 }
 inline Scene periodic_mixture(const MixtureSpec& spec) { return mixture_scene(spec, true); }
+
+// configs/ci/tiny.toml's sample prepared as `tamp run` prepares it (1000 relaxation steps, then
+// FIRE to an unbalanced ratio of 1e-4): its /prepared state, to the bit (SceneBuilder tests).
+inline Scene prepared_tiny() {
+  Scene s = walled_mixture(tiny_mixture());
+  History h;
+  Progress pr(false);
+  PrepareSettings p;
+  p.relax_steps = 1000;
+  p.unbalanced_ratio = 1e-4;
+  relax_overlaps(s, p, h, pr);
+  compress_fire(s, p, h, pr);
+  return s;
+}
 
 // The scene turned by a rotation that takes its x axis to z (x -> z, y -> x, z -> y), with its
 // walls or cell: a probe along z of the turned scene is a probe along x of the original.
