@@ -136,9 +136,12 @@ TEST(LinearProbe, SimpleCubicMatchesClosedFormWithEverySolver) {
   }
 }
 
-// The bar: linear and dynamic G0 agree within 1 % at probe strain +-1e-6 on a mixture
-// prepared with the default criteria (configs/ci/tiny.toml's sample: 400 spheres, PSR 2,
-// FC 30 %, FIRE). docs/methods.md has the measured deviations (amplitude study).
+// Linear G0 is the elastic limit of the dynamic probe, on a mixture prepared with the default
+// criteria (configs/ci/tiny.toml's sample as `tamp run` builds it: 400 spheres, PSR 2, FC 30 %,
+// FIRE). At +-1e-6 each sign carries the noise floor of the preparation's residuals, a fixed
+// stress offset, so opposite in sign and 1/strain in size: measured -0.78 % / +1.03 % here
+// (-0.61 % / +0.58 % on another realisation; docs/methods.md, amplitude study), hence 2 % per
+// sign. Their mean cancels it and leaves the methods' own difference (measured +0.13 %): 0.5 %.
 TEST(LinearProbe, AgreesWithDynamicProbeOnMixtureAtStrain1e6) {
   Scene s = test::walled_mixture(test::tiny_mixture());
   History h;
@@ -153,8 +156,10 @@ TEST(LinearProbe, AgreesWithDynamicProbeOnMixtureAtStrain1e6) {
   const ProbeResult e = triaxial_probe(ext, probe(-1e-6), h, pr);  // axial extension
   EXPECT_TRUE(d.quasi_static);
   EXPECT_TRUE(e.quasi_static);
-  EXPECT_NEAR(r.probe.G0 / d.G0, 1.0, 0.01) << "linear " << r.probe.G0 << " dynamic " << d.G0;
-  EXPECT_NEAR(r.probe.G0 / e.G0, 1.0, 0.01) << "linear " << r.probe.G0 << " extension " << e.G0;
+  EXPECT_NEAR(d.G0 / r.probe.G0, 1.0, 0.02) << "linear " << r.probe.G0 << " dynamic " << d.G0;
+  EXPECT_NEAR(e.G0 / r.probe.G0, 1.0, 0.02) << "linear " << r.probe.G0 << " extension " << e.G0;
+  EXPECT_NEAR(0.5 * (d.G0 + e.G0) / r.probe.G0, 1.0, 0.005)
+      << "linear " << r.probe.G0 << ", mean of +-1e-6 " << 0.5 * (d.G0 + e.G0);
   EXPECT_LT(e.gamma, -1e-6 * 0.999);
   EXPECT_NEAR(r.probe.G0_contact / r.probe.G0, 1.0, 1e-3);
   EXPECT_GT(r.network.removed_few_contacts, 0);  // this sample has rattlers (Np0 = 116)
