@@ -57,19 +57,21 @@ for d in a.sweeps:
     mixtures.append({
         'sweep': str(d), 'psr': float(rows[0]['psr']),
         'fines_content': float(rows[0]['fines_content_requested']),
-        'particles': int(float(rows[0]['Np'])), 'box_over_dmax': float(rows[0]['box_over_dmax']),
+        'particles': int(float(rows[0]['Np'])),
+        'box_over_dmax': min(float(r['box_over_dmax']) for r in rows),
+        'box_over_d50': min(float(r['box_over_d50']) for r in rows),
         'sigma0': s, 'G0': g0, 'CN_m': cn, 'void_ratio': [float(r['void_ratio']) for r in rows],
         'bulk_modulus': [float(r['bulk_modulus']) if r.get('bulk_modulus') else None for r in rows],
         'poisson_ratio': [float(r['poisson_ratio']) if r.get('poisson_ratio') else None
                           for r in rows],
         'n': n, 'n_r2': r2, 'n_fabric': nf, 'n_fabric_r2': r2f})
 
-print('| mixture | N | box / d_max | sigma0 kPa | G0 MPa | CN_m | e | n (R^2) '
+print('| mixture | N | box / d_max, d50 | sigma0 kPa | G0 MPa | CN_m | e | n (R^2) '
       '| n at fixed fabric (R^2) |')
 print('|---|---|---|---|---|---|---|---|---|')
 for m in mixtures:
     label = f"PSR {m['psr']:g}, FC {100 * m['fines_content']:.0f} %"
-    print(f"| {label} | {m['particles']} | {m['box_over_dmax']:.1f} | "
+    print(f"| {label} | {m['particles']} | {m['box_over_dmax']:.1f}, {m['box_over_d50']:.1f} | "
           + ', '.join(f'{v / 1e3:g}' for v in m['sigma0']) + ' | '
           + ', '.join(f'{v / 1e6:.1f}' for v in m['G0']) + ' | '
           + ', '.join(f'{v:.3f}' for v in m['CN_m']) + ' | '
