@@ -143,13 +143,9 @@ TEST(LinearProbe, SimpleCubicMatchesClosedFormWithEverySolver) {
 // (-0.61 % / +0.58 % on another realisation; docs/methods.md, amplitude study), hence 2 % per
 // sign. Their mean cancels it and leaves the methods' own difference (measured +0.13 %): 0.5 %.
 TEST(LinearProbe, AgreesWithDynamicProbeOnMixtureAtStrain1e6) {
-  Scene s = test::walled_mixture(test::tiny_mixture());
+  Scene s = test::fire_prepared(test::walled_mixture(test::tiny_mixture()));
   History h;
   Progress pr(false);
-  PrepareSettings p;
-  p.relax_steps = 1000;
-  relax_overlaps(s, p, h, pr);
-  compress_fire(s, p, h, pr);
   Scene lin = s, ext = s;
   const LinearProbeResult r = linear_probe(lin, probe(1e-6));
   const ProbeResult d = triaxial_probe(s, probe(1e-6), h, pr);
@@ -176,13 +172,7 @@ TEST(LinearProbe, AgreesWithDynamicProbeOnMixtureAtStrain1e6) {
 // symmetric (reciprocity) up to the pre-stress's deviation from isotropy.
 class DrainedStiffnessOnMixture : public ::testing::TestWithParam<bool> {};
 TEST_P(DrainedStiffnessOnMixture, EachAxisIsTheProbeOfTheTurnedSample) {
-  Scene s = test::mixture_scene(test::tiny_mixture(), GetParam());
-  History h;
-  Progress pr(false);
-  PrepareSettings p;
-  p.relax_steps = 1000;
-  relax_overlaps(s, p, h, pr);
-  compress_fire(s, p, h, pr);
+  const Scene s = test::fire_prepared(test::mixture_scene(test::tiny_mixture(), GetParam()));
   Scene z = s;
   const LinearProbeResult r = linear_probe(z, probe(1e-6));
   const DrainedStiffness& k = r.stiffness;

@@ -208,13 +208,10 @@ TEST(PeriodicCell, SimpleCubicG0MatchesClosedForm) {
 // a mixture prepared by FIRE with the default criteria (configs/ci/tiny.toml's sample in a
 // periodic cell: 400 spheres, PSR 2, FC 30 %).
 TEST(PeriodicCell, LinearAgreesWithDynamicProbeOnMixtureAtStrain1e6) {
-  Scene s = test::periodic_mixture(test::tiny_mixture());
+  const PrepareSettings p = test::fire_settings();
+  Scene s = test::fire_prepared(test::periodic_mixture(test::tiny_mixture()), p);
   History h;
   Progress pr(false);
-  PrepareSettings p;
-  p.relax_steps = 1000;
-  relax_overlaps(s, p, h, pr);
-  compress_fire(s, p, h, pr);
   const Mat3 lw = love_weber_stress(s, false);
   for (int a = 0; a < 3; ++a) EXPECT_NEAR(lw[a][a] / p.confining_stress, 1.0, p.stress_tolerance);
   EXPECT_TRUE(s.wall_cand.empty());

@@ -72,18 +72,25 @@ inline MixtureSpec tiny_mixture(long particles = 400, double initial_solid_fract
 }
 inline Scene periodic_mixture(const MixtureSpec& spec) { return mixture_scene(spec, true); }
 
-// configs/ci/tiny.toml's sample prepared as `tamp run` prepares it (1000 relaxation steps, then
-// FIRE to an unbalanced ratio of 1e-4): its /prepared state, to the bit (SceneBuilder tests).
-inline Scene prepared_tiny() {
-  Scene s = walled_mixture(tiny_mixture());
-  History h;
-  Progress pr(false);
+// The tests' preparation: 1000 relaxation steps (tiny.toml's), then FIRE to the default
+// criteria or the unbalanced ratio given.
+inline PrepareSettings fire_settings(double unbalanced_ratio = PrepareSettings{}.unbalanced_ratio) {
   PrepareSettings p;
   p.relax_steps = 1000;
-  p.unbalanced_ratio = 1e-4;
+  p.unbalanced_ratio = unbalanced_ratio;
+  return p;
+}
+inline Scene fire_prepared(Scene s, const PrepareSettings& p = fire_settings()) {
+  History h;
+  Progress pr(false);
   relax_overlaps(s, p, h, pr);
   compress_fire(s, p, h, pr);
   return s;
+}
+// configs/ci/tiny.toml's sample prepared as `tamp run` prepares it (FIRE to an unbalanced ratio
+// of 1e-4): its /prepared state, to the bit (SceneBuilder tests).
+inline Scene prepared_tiny() {
+  return fire_prepared(walled_mixture(tiny_mixture()), fire_settings(1e-4));
 }
 
 // The scene turned by a rotation that takes its x axis to z (x -> z, y -> x, z -> y), with its
