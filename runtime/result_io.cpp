@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
@@ -142,6 +143,12 @@ void check_names(const std::vector<std::pair<std::string, V>>& items, const std:
 
 void check_result(const ResultData& r) {
   check_lengths(r);
+  // The XDMF line cells index /particles with them: one out of range would crash a reader.
+  const auto n = static_cast<std::int64_t>(r.x.size());
+  for (std::size_t c = 0; c < r.ci.size(); ++c)
+    if (r.ci[c] < 0 || r.ci[c] >= n || r.cj[c] < 0 || r.cj[c] >= n)
+      fail("contact " + std::to_string(c) + " joins particles " + std::to_string(r.ci[c]) +
+           " and " + std::to_string(r.cj[c]) + ", outside 0.." + std::to_string(n - 1));
   std::set<std::string> results, history, psd;
   check_names(r.scalars, "/results", results);
   check_names(r.strings, "/results", results);  // shares the attribute namespace with scalars
@@ -260,11 +267,62 @@ void repair_superblock_checksum(std::string& image) {
   for (std::size_t i = 0; i < 4; ++i) image[end + i] = static_cast<char>(sum >> (8 * i));
 }
 
+// The contacts as ParaView line cells, each joining two nodes of the contacts grid. The nodes
+// are /particles, unless a contact crosses a periodic cell's faces: it then ends at the image
+// of j nearest i, appended after the particles (nodes holds them all), so that no line spans
+// the cell.
+struct ContactLines {
+  std::vector<int32_t> ends;  // 2 per contact, row-major
+  std::vector<double> nodes;  // 3 per node, row-major; empty: the nodes are /particles
+};
+
+// A periodic cell: the summary's boundary, with the box of /particles to take images in.
+bool is_periodic(const ResultData& r) {
+  for (const auto& [name, value] : r.strings)
+    if (name == "boundary") return value == "periodic" && r.box.stored;
+  return false;
+}
+
+ContactLines contact_lines(const ResultData& r) {
+  ContactLines lines;
+  lines.ends.reserve(2 * r.ci.size());
+  std::vector<double> images;
+  const bool periodic = is_periodic(r);
+  const auto n = static_cast<int32_t>(r.x.size());
+  for (std::size_t c = 0; c < r.ci.size(); ++c) {
+    const int32_t i = r.ci[c], j = r.cj[c];
+    lines.ends.push_back(i);
+    const double xi[3] = {r.x[i], r.y[i], r.z[i]};
+    double xj[3] = {r.x[j], r.y[j], r.z[j]};
+    bool shifted = false;
+    for (int a = 0; periodic && a < 3; ++a) {
+      const double cells = std::round((xj[a] - xi[a]) / r.box.length[a]);  // minimum image
+      if (cells == 0.0) continue;
+      xj[a] -= cells * r.box.length[a];
+      shifted = true;
+    }
+    if (!shifted) {
+      lines.ends.push_back(j);
+      continue;
+    }
+    lines.ends.push_back(n + static_cast<int32_t>(images.size() / 3));
+    images.insert(images.end(), xj, xj + 3);
+  }
+  if (!images.empty()) {
+    lines.nodes.reserve(3 * r.x.size() + images.size());
+    for (std::size_t p = 0; p < r.x.size(); ++p)
+      lines.nodes.insert(lines.nodes.end(), {r.x[p], r.y[p], r.z[p]});
+    lines.nodes.insert(lines.nodes.end(), images.begin(), images.end());
+  }
+  return lines;
+}
+
 // The file is built in memory (HDF5's core driver, no backing store) and returned as its bytes,
 // which write_result writes itself. So HDF5 never meets a failing write: after one (a full
 // disk, seen only when a dataset or the file is closed), libhdf5 1.10.8 leaves the file
 // half-closed and its exit handler crashes (SIGSEGV) closing it again; nor does it say why.
-std::string hdf5_image(const std::string& file_name, const ResultData& r) {
+std::string hdf5_image(const std::string& file_name, const ResultData& r,
+                       const ContactLines& lines) {
   // Format 1.8 or later: its metadata carries checksums, so the reader detects corruption.
   Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
   H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V18, H5F_LIBVER_V18);
@@ -312,6 +370,8 @@ std::string hdf5_image(const std::string& file_name, const ResultData& r) {
   std::vector<int32_t> vertices(r.x.size());
   std::iota(vertices.begin(), vertices.end(), 0);
   write_dataset(f, "/xdmf/polyvertex", vertices);
+  write_dataset(f, "/xdmf/contacts", lines.ends, 2);
+  if (!lines.nodes.empty()) write_dataset(f, "/xdmf/contact_nodes", lines.nodes, 3);
 
   // The flush puts the cached metadata into the image; H5Fget_file_image alone leaves it out.
   if (H5Fflush(f, H5F_SCOPE_GLOBAL) < 0) fail("cannot finish " + file_name + " in memory");
@@ -349,14 +409,23 @@ std::string xml_escape(const std::string& s) {
   return out;
 }
 
-// XDMF 3 over /particles; h5_name is a bare file name so the pair can be moved together.
-std::string xdmf_text(const std::string& h5_name, std::size_t n_particles) {
+// XDMF 3: a grid of points over /particles and one of lines over /contacts (where there are
+// contacts); h5_name is a bare file name so the pair can be moved together.
+std::string xdmf_text(const std::string& h5_name, std::size_t n_particles,
+                      const ContactLines& lines) {
   const std::string n = std::to_string(n_particles);
+  const std::string nc = std::to_string(lines.ends.size() / 2);
   const std::string file = xml_escape(h5_name);
   const auto item = [&](const std::string& dims, const char* number_type, int precision,
                         const char* dataset) {
     return "<DataItem Dimensions=\"" + dims + "\" NumberType=\"" + number_type + "\" Precision=\"" +
            std::to_string(precision) + "\" Format=\"HDF\">" + file + ":" + dataset + "</DataItem>";
+  };
+  const auto particle_geometry = [&] {
+    return "      <Geometry GeometryType=\"X_Y_Z\">\n        " +
+           item(n, "Float", 8, "/particles/x") + "\n        " +
+           item(n, "Float", 8, "/particles/y") + "\n        " +
+           item(n, "Float", 8, "/particles/z") + "\n      </Geometry>\n";
   };
   std::ostringstream x;
   x << "<?xml version=\"1.0\" ?>\n"
@@ -367,16 +436,33 @@ std::string xdmf_text(const std::string& h5_name, std::size_t n_particles) {
     << "\" NodesPerElement=\"1\">\n"
     << "        " << item(n + " 1", "Int", 4, "/xdmf/polyvertex") << "\n"
     << "      </Topology>\n"
-    << "      <Geometry GeometryType=\"X_Y_Z\">\n"
-    << "        " << item(n, "Float", 8, "/particles/x") << "\n"
-    << "        " << item(n, "Float", 8, "/particles/y") << "\n"
-    << "        " << item(n, "Float", 8, "/particles/z") << "\n"
-    << "      </Geometry>\n"
+    << particle_geometry()
     << "      <Attribute Name=\"radius\" AttributeType=\"Scalar\" Center=\"Node\">\n"
     << "        " << item(n, "Float", 8, "/particles/radius") << "\n"
     << "      </Attribute>\n"
     << "      <Attribute Name=\"fraction\" AttributeType=\"Scalar\" Center=\"Node\">\n"
     << "        " << item(n, "Int", 4, "/particles/fraction") << "\n"
+    << "      </Attribute>\n"
+    << "    </Grid>\n";
+  // ParaView's XDMF reader fails on a grid of no cells; without contacts the file has none.
+  if (lines.ends.empty()) return x.str() + "  </Domain>\n</Xdmf>\n";
+  x << "    <Grid Name=\"contacts\" GridType=\"Uniform\">\n"
+    << "      <Topology TopologyType=\"Polyline\" NumberOfElements=\"" << nc
+    << "\" NodesPerElement=\"2\">\n"
+    << "        " << item(nc + " 2", "Int", 4, "/xdmf/contacts") << "\n"
+    << "      </Topology>\n";
+  if (lines.nodes.empty())
+    x << particle_geometry();
+  else
+    x << "      <Geometry GeometryType=\"XYZ\">\n"
+      << "        " << item(std::to_string(lines.nodes.size() / 3) + " 3", "Float", 8,
+                          "/xdmf/contact_nodes") << "\n"
+      << "      </Geometry>\n";
+  x << "      <Attribute Name=\"normal_force\" AttributeType=\"Scalar\" Center=\"Cell\">\n"
+    << "        " << item(nc, "Float", 8, "/contacts/normal_force") << "\n"
+    << "      </Attribute>\n"
+    << "      <Attribute Name=\"tangential_force\" AttributeType=\"Vector\" Center=\"Cell\">\n"
+    << "        " << item(nc + " 3", "Float", 8, "/contacts/tangential_force") << "\n"
     << "      </Attribute>\n"
     << "    </Grid>\n"
     << "  </Domain>\n"
@@ -877,13 +963,15 @@ void write_result(const std::string& path, const ResultData& r) {
   try {
     if (xdmf == fs::path(path)) fail("a result file must not have the extension .xdmf");
     check_result(r);
+    const ContactLines lines = contact_lines(r);
     std::string image;
     {
       QuietHdf5 quiet;
-      image = hdf5_image(tmp, r);
+      image = hdf5_image(tmp, r, lines);
     }
     write_text_file(tmp, image);
-    write_text_file(xdmf_tmp, xdmf_text(fs::path(path).filename().string(), r.x.size()));
+    write_text_file(xdmf_tmp,
+                    xdmf_text(fs::path(path).filename().string(), r.x.size(), lines));
     // The .xdmf goes first, so a complete PATH always has its companion.
     rename_into_place(xdmf_tmp, xdmf.string());
     rename_into_place(tmp, path);

@@ -9,7 +9,12 @@
 //   /history          one 1-D double dataset per column, all the same length
 //   /psd              optional 1-D double datasets (e.g. diameter, passing)
 //   /xdmf/polyvertex  int32 0..n-1: explicit Polyvertex connectivity, only for ParaView
-// Next to PATH, write_result puts PATH with extension .xdmf: an XDMF 3 file over /particles.
+//   /xdmf/contacts    int32, n_contacts x 2: the contacts' line cells (ends i, j), for ParaView
+//   /xdmf/contact_nodes  optional, double m x 3: the lines' nodes where a contact crosses a
+//                     periodic cell's faces (/results string boundary "periodic", box stored):
+//                     /particles, then the images of such contacts' j nearest i
+// Next to PATH, write_result puts PATH with extension .xdmf: an XDMF 3 file with a grid of
+// points over /particles and one of lines over /contacts.
 #pragma once
 #include <array>
 #include <cstdint>

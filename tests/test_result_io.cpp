@@ -7,6 +7,8 @@
 #include <random>
 #include <sstream>
 #include <stdexcept>
+#include <type_traits>
+#include <vector>
 
 #include "runtime/result_io.hpp"
 
@@ -71,6 +73,115 @@ std::vector<std::string> tmp_files(const fs::path& dir) {
   for (const auto& entry : fs::directory_iterator(dir))
     if (entry.path().extension() == ".tmp") found.push_back(entry.path().string());
   return found;
+}
+
+// One <DataItem> of an XDMF text: its Dimensions and the HDF5 dataset it names.
+struct XdmfItem {
+  std::vector<hsize_t> dims;
+  std::string dataset;
+};
+
+// The value of attribute NAME in the first tag at or after AT, or "" when it has none.
+std::string xml_attribute(const std::string& text, std::size_t at, const std::string& name) {
+  const std::size_t end = text.find('>', at);
+  const std::size_t key = text.find(" " + name + "=\"", at);
+  if (key == std::string::npos || key > end) return "";
+  const std::size_t from = key + name.size() + 3;
+  return text.substr(from, text.find('"', from) - from);
+}
+
+// The text of <Grid Name="NAME" ...> ... </Grid>, or "" when there is no such grid.
+std::string xdmf_grid(const std::string& xdmf, const std::string& name) {
+  const std::size_t at = xdmf.find("<Grid Name=\"" + name + "\"");
+  if (at == std::string::npos) return "";
+  return xdmf.substr(at, xdmf.find("</Grid>", at) - at);
+}
+
+std::vector<XdmfItem> xdmf_items(const std::string& text, const std::string& h5_name) {
+  std::vector<XdmfItem> items;
+  for (std::size_t at = text.find("<DataItem"); at != std::string::npos;
+       at = text.find("<DataItem", at + 1)) {
+    XdmfItem item;
+    std::istringstream dims(xml_attribute(text, at, "Dimensions"));
+    for (hsize_t d; dims >> d;) item.dims.push_back(d);
+    const std::size_t from = text.find('>', at) + 1;
+    const std::string ref = text.substr(from, text.find('<', from) - from);
+    EXPECT_EQ(ref.rfind(h5_name + ":", 0), 0u) << ref;
+    item.dataset = ref.substr(h5_name.size() + 1);
+    items.push_back(item);
+  }
+  return items;
+}
+
+// The shape of an HDF5 dataset; empty when it does not exist.
+std::vector<hsize_t> dataset_shape(const std::string& path, const std::string& dataset) {
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  std::vector<hsize_t> dims;
+  if (f < 0) return dims;
+  if (H5Lexists(f, dataset.c_str(), H5P_DEFAULT) > 0) {
+    const hid_t d = H5Dopen2(f, dataset.c_str(), H5P_DEFAULT);
+    const hid_t s = H5Dget_space(d);
+    dims.resize(H5Sget_simple_extent_ndims(s));
+    H5Sget_simple_extent_dims(s, dims.data(), nullptr);
+    H5Sclose(s);
+    H5Dclose(d);
+  }
+  H5Fclose(f);
+  return dims;
+}
+
+std::size_t product(const std::vector<hsize_t>& dims) {
+  std::size_t n = 1;
+  for (hsize_t d : dims) n *= d;
+  return n;
+}
+
+template <class T>
+std::vector<T> dataset_values(const std::string& path, const std::string& dataset) {
+  std::vector<T> values(product(dataset_shape(path, dataset)));
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  const hid_t d = H5Dopen2(f, dataset.c_str(), H5P_DEFAULT);
+  const hid_t type = std::is_same_v<T, double> ? H5T_NATIVE_DOUBLE : H5T_NATIVE_INT32;
+  if (!values.empty()) {
+    EXPECT_GE(H5Dread(d, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()), 0);
+  }
+  H5Dclose(d);
+  H5Fclose(f);
+  return values;
+}
+
+// Every DataItem of RUN.xdmf names a dataset of RUN.h5 with as many values (the particles'
+// "n 1" connectivity is a 1-D dataset), those of the contacts grid with exactly its shape:
+// what ParaView needs to load the file. Returns the contacts grid's text; without contacts
+// there must be none (ParaView's XDMF reader fails on a grid of no cells).
+std::string checked_contact_grid(const fs::path& dir, std::size_t n_contacts) {
+  const std::string h5 = (dir / "run.h5").string();
+  const std::string xdmf = read_text(dir / "run.xdmf");
+  EXPECT_FALSE(xdmf_grid(xdmf, "particles").empty()) << xdmf;
+  for (const XdmfItem& item : xdmf_items(xdmf, "run.h5")) {
+    const std::vector<hsize_t> shape = dataset_shape(h5, item.dataset);
+    EXPECT_FALSE(shape.empty()) << item.dataset << " is not in " << h5;
+    EXPECT_EQ(product(shape), product(item.dims)) << item.dataset;
+  }
+  const std::string grid = xdmf_grid(xdmf, "contacts");
+  if (n_contacts == 0) {
+    EXPECT_TRUE(grid.empty()) << xdmf;
+    EXPECT_NE(xdmf.find("</Domain>\n</Xdmf>\n"), std::string::npos) << xdmf;
+    return grid;
+  }
+  EXPECT_FALSE(grid.empty()) << xdmf;
+  for (const XdmfItem& item : xdmf_items(grid, "run.h5"))
+    EXPECT_EQ(dataset_shape(h5, item.dataset), item.dims) << item.dataset;
+  const std::size_t topology = grid.find("<Topology");
+  EXPECT_EQ(xml_attribute(grid, topology, "TopologyType"), "Polyline");
+  EXPECT_EQ(xml_attribute(grid, topology, "NodesPerElement"), "2");
+  EXPECT_EQ(xml_attribute(grid, topology, "NumberOfElements"), std::to_string(n_contacts));
+  const std::vector<XdmfItem> items = xdmf_items(grid, "run.h5");
+  EXPECT_FALSE(items.empty());
+  if (!items.empty()) {
+    EXPECT_EQ(items[0].dims, (std::vector<hsize_t>{n_contacts, 2}));
+  }
+  return grid;
 }
 
 class ResultIo : public ::testing::Test {
@@ -184,6 +295,77 @@ TEST_F(ResultIo, WritesXdmfNamingTheParticleDatasets) {
   EXPECT_NE(x.find("Dimensions=\"4\""), std::string::npos);
   // Relative reference: the pair stays valid when moved together.
   EXPECT_EQ(x.find(dir_.string()), std::string::npos);
+}
+
+TEST_F(ResultIo, XdmfContactGridHoldsEveryStoredContact) {
+  const ResultData w = sample();
+  tamp::write_result(file("run.h5"), w);
+  const std::string grid = checked_contact_grid(dir_, w.ci.size());
+  // Between walls the lines join the particles' own nodes, (i, j) as stored.
+  EXPECT_EQ(dataset_values<int32_t>(file("run.h5"), "/xdmf/contacts"),
+            (std::vector<int32_t>{0, 1, 1, 3}));
+  for (const char* d : {"x", "y", "z"})
+    EXPECT_NE(grid.find(std::string(">run.h5:/particles/") + d + "<"), std::string::npos) << d;
+  const std::size_t fn = grid.find("<Attribute Name=\"normal_force\"");
+  ASSERT_NE(fn, std::string::npos) << grid;
+  EXPECT_EQ(xml_attribute(grid, fn, "Center"), "Cell");
+  EXPECT_NE(grid.find(">run.h5:/contacts/normal_force<", fn), std::string::npos);
+  const std::size_t ft = grid.find("<Attribute Name=\"tangential_force\"");
+  ASSERT_NE(ft, std::string::npos) << grid;
+  EXPECT_EQ(xml_attribute(grid, ft, "AttributeType"), "Vector");
+  EXPECT_EQ(xml_attribute(grid, ft, "Center"), "Cell");
+}
+
+TEST_F(ResultIo, XdmfContactAcrossAPeriodicFaceEndsAtTheNearestImage) {
+  ResultData w = sample();
+  w.strings.push_back({"boundary", "periodic"});
+  w.box = {true, {0.0, 0.0, 0.0}, {1.0, 1.0, 1.0}};
+  w.x = {0.50, 0.02, 0.50, 0.97};  // contact 1 (particles 1, 3) crosses the x faces
+  w.y = {0.50, 0.50, 0.20, 0.50};
+  w.z = {0.50, 0.50, 0.50, 0.50};
+  w.cj = {2, 3};  // contact 0: particles 0 and 2, 0.3 apart, inside the cell
+  tamp::write_result(file("run.h5"), w);
+  const std::string grid = checked_contact_grid(dir_, 2);
+  EXPECT_NE(grid.find(">run.h5:/xdmf/contact_nodes<"), std::string::npos) << grid;
+  EXPECT_EQ(dataset_values<int32_t>(file("run.h5"), "/xdmf/contacts"),
+            (std::vector<int32_t>{0, 2, 1, 4}));
+  const std::vector<double> nodes = dataset_values<double>(file("run.h5"), "/xdmf/contact_nodes");
+  ASSERT_EQ(nodes.size(), 15u);  // the 4 particles and one image
+  EXPECT_EQ(nodes[3], 0.02);
+  EXPECT_DOUBLE_EQ(nodes[12], 0.97 - 1.0);
+  EXPECT_EQ(nodes[13], 0.50);
+  EXPECT_EQ(nodes[14], 0.50);
+
+  // The same positions between walls: no image, the line is the stored pair.
+  w.strings.back().second = "walls";
+  tamp::write_result(file("run.h5"), w);
+  EXPECT_EQ(checked_contact_grid(dir_, 2).find("contact_nodes"), std::string::npos);
+  EXPECT_EQ(dataset_values<int32_t>(file("run.h5"), "/xdmf/contacts"),
+            (std::vector<int32_t>{0, 2, 1, 3}));
+}
+
+TEST_F(ResultIo, XdmfWithoutContactsHasNoLineGrid) {
+  ResultData w = sample();
+  w.ci.clear();
+  w.cj.clear();
+  w.normal_force.clear();
+  w.tangential_force.clear();
+  tamp::write_result(file("run.h5"), w);
+  checked_contact_grid(dir_, 0);
+  EXPECT_EQ(dataset_shape(file("run.h5"), "/xdmf/contacts"), (std::vector<hsize_t>{0, 2}));
+}
+
+TEST_F(ResultIo, ContactOutsideTheParticlesIsRejected) {
+  ResultData w = sample();
+  w.cj[1] = 4;
+  try {
+    tamp::write_result(file("out.h5"), w);
+    FAIL() << "expected std::runtime_error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_EQ(std::string(e.what()),
+              file("out.h5") + ": contact 1 joins particles 1 and 4, outside 0..3");
+  }
+  EXPECT_TRUE(fs::is_empty(dir_));
 }
 
 TEST_F(ResultIo, NoTemporaryFileAfterSuccess) {
