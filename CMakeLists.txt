@@ -141,6 +141,9 @@ if(TAMP_TESTS)
   # tools/debian-packages.txt) against a 400-sphere periodic sample's stress and G0.
   add_test(NAME LammpsCheck.TinyPeriodicPacking
            COMMAND bash ${CMAKE_SOURCE_DIR}/tools/lammps_check_ci.sh $<TARGET_FILE:tamp>)
+  # tools/force_slab.py (python3-matplotlib, python3-h5py) on a 400-sphere sample.
+  add_test(NAME ForceSlab.TinySample
+           COMMAND bash ${CMAKE_SOURCE_DIR}/tools/force_slab_ci.sh $<TARGET_FILE:tamp>)
   include(GoogleTest)
   # Tests run side by side under ctest -j: one OpenMP thread each unless a test asks for more.
   # (One variable only: gtest_discover_tests passes a list's further items on as property
