@@ -76,11 +76,13 @@ std::string help_of(const std::string& command) {
   return r.out;
 }
 
-// Every script of tools/ a user runs: each *.py but the module the others import.
+// Every command-line script of tools/: each *.py run by /usr/bin/python3 (its first line), not
+// the module the others import nor the ParaView script (pvbatch).
 std::vector<std::string> tools() {
   std::vector<std::string> out;
   for (const auto& e : std::filesystem::directory_iterator(std::string(TAMP_SOURCE_DIR) + "/tools"))
-    if (e.path().extension() == ".py" && e.path().filename() != "tamp_paths.py")
+    if (e.path().extension() == ".py" &&
+        tamp::test::slurp(e.path().string()).rfind("#!/usr/bin/python3\n", 0) == 0)
       out.push_back("tools/" + e.path().filename().string());
   std::sort(out.begin(), out.end());
   return out;
