@@ -7,13 +7,15 @@
 #   tools/sanitize.sh [ctest options...]      BUILD: env TAMP_ASAN_BUILD (default build-asan)
 # Left out, as the Release run covers them and under ASan each takes minutes: the end-to-end
 # runs of the stored regression samples, the resume-in-every-stage and SIGKILL sweeps, whole
-# sweeps, the offload comparison (it needs the Release offload binary) and the two accuracy
-# checks of linear against dynamic G0 on mixtures (physics, not memory). Every other test,
-# the fuzz-found inputs and the hostile-file tests included, runs.
+# sweeps (the full-disk ones too: FullDisk.* covers their write paths in one process), the
+# offload comparison (it needs the Release offload binary), and the checks of physics rather
+# than memory on prepared mixtures: linear against dynamic G0, FC 0/100 % within the seed
+# scatter, LAMMPS on tamp's packing, and the quasi-static flags of a too-fast probe. Every
+# other test, the fuzz-found inputs and the hostile-file tests included, runs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${TAMP_ASAN_BUILD:-build-asan}
-SKIP='CliRegression|ResumeInEachStage|CrashSafety.SigkillAtTwentyMoments|SweepRun\.|Offload\.|AgreesWithDynamicProbeOnMixtureAtStrain1e6'
+SKIP='CliRegression|ResumeInEachStage|CrashSafety.SigkillAtTwentyMoments|SweepRun\.|SweepFullDisk\.|Offload\.|AgreesWithDynamicProbeOnMixtureAtStrain1e6|GeneratedSamplesAgreeWithinSeedScatter|LammpsCheck\.|ProbeQuasiStaticFlagsKineticEnergyAndStressMeasuresApart'
 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DTAMP_SANITIZE=ON -DTAMP_BENCH=OFF >/dev/null
 cmake --build "$BUILD" -j"$(nproc)" --target tamp tamp_tests
