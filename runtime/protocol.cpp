@@ -498,6 +498,8 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
     move_boundary(back);
   }
   const double step_dt = dt;
+  if (rmin_ <= 0.0) rmin_ = *std::min_element(q.radius.begin(), q.radius.begin() + n);
+  const double vcap = kMaxStepMove * rmin_ / step_dt, vcap2 = vcap * vcap;
   double *x = q.x.data(), *y = q.y.data(), *z = q.z.data();
   double *vxa = q.vx.data(), *vya = q.vy.data(), *vza = q.vz.data();
   const double *fx = q.fx.data(), *fy = q.fy.data(), *fz = q.fz.data();
@@ -524,6 +526,12 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
       }
       const double a = im * step_dt;
       vx += a * fx[i], vy += a * fy[i], vz += a * fz[i];
+      // The mixing gives each sphere a share of the whole sample's speed: a light one in free
+      // flight may get enough to cross a neighbour's overlap in one step. Capped at
+      // kMaxStepMove r_min per step; below the cap c = 1 leaves the velocity to the bit.
+      const double v2 = vx * vx + vy * vy + vz * vz;
+      const double c = v2 > vcap2 ? vcap / std::sqrt(v2) : 1.0;
+      vx *= c, vy *= c, vz *= c;
       vxa[i] = vx, vya[i] = vy, vza[i] = vz;
       const double xi = x[i] + step_dt * vx, yi = y[i] + step_dt * vy, zi = z[i] + step_dt * vz;
       x[i] = xi, y[i] = yi, z[i] = zi;

@@ -165,6 +165,7 @@ class FireStage : public Stage {
   double dt_max_ = 0.0, dt_ = 0.0;  // s
   std::array<double, 6> wv_{};      // outward wall speeds (cell: the first 3, dL_a/dt), m/s
   double wall_mass_ = 0.0;          // kg, of a wall or a cell edge
+  double rmin_ = 0.0;               // m, the smallest radius (set at the first step)
   // max |x - xn|^2 (m^2) from the last update's own pass, for the positions of step
   // near_step_ and the near list of generation near_gen_ (Scene::update_lists' near_d2).
   double near_d2_ = -1.0;

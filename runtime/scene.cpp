@@ -832,9 +832,8 @@ void stability_guard(const Scene& s) {
         << " s above the critical step; lower prepare.time_step_safety)";
     throw InstabilityError(msg.str());
   }
-  // A dense packing near equilibrium never moves a sphere by a tenth of the smallest radius
-  // in one step; when it does, the integration is unstable.
-  if (bad * s.dt > 0.1 * rmin) {
+  // The relative 1e-12: FIRE's capped spheres move kMaxStepMove rmin to a few ulp.
+  if (bad * s.dt > kMaxStepMove * rmin * (1.0 + 1e-12)) {
     const double dtc = critical_time_step(s);
     msg << "velocity blow-up at step " << s.step_count << ": a particle moved "
         << bad * s.dt / rmin << " of the smallest radius in one step (time step " << s.dt

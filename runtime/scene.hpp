@@ -217,7 +217,12 @@ double critical_time_step(const Scene& s);
 // sphere has the same critical period, the largest sphere's (a diagonal preconditioner of the
 // preparation: its static end state does not depend on the masses).
 void set_inertia(Scene& s, double mass_scaling, bool stiffness = false);
-// Checks for non-finite state and velocity blow-up; throws InstabilityError naming the cause.
+// A dense packing near equilibrium never moves a sphere by this fraction of the smallest
+// radius in one step; when it does, the integration is unstable. FIRE caps each sphere's step
+// there (its velocity mixing can hand a light sphere in free flight any speed).
+constexpr double kMaxStepMove = 0.1;
+// Checks for non-finite state and velocity blow-up (a step above kMaxStepMove, up to
+// rounding); throws InstabilityError naming the cause.
 void stability_guard(const Scene& s);
 
 }  // namespace tamp

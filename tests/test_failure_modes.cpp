@@ -154,6 +154,22 @@ TEST(FailureModes, FireTooLargeStepIsCappedAtTheCriticalStep) {
   for (double w : wall_stresses(s)) EXPECT_NEAR(w / p.confining_stress, 1.0, p.stress_tolerance);
 }
 
+// FIRE's velocity mixing hands each sphere a share of the whole sample's speed, so in a large
+// sample a light fine in free flight can cross a tenth of the smallest radius in one step: the
+// paper's PSR 7.5 FC 10 % mixture at 16 000 spheres was stopped as a "velocity blow-up" at step
+// 21 700, 1 700 steps into FIRE, though the integration is stable (run on without the guard, it
+// meets the paper's criteria: G0 163 MPa). FIRE caps each sphere's step there, and 3 300 FIRE
+// steps past that point the run stops only for the test's own step limit.
+TEST(FailureModes, FireCapsTheStepOfASphereInFreeFlight) {
+  const fs::path out = scratch() / "free_flight.h5";
+  const auto r = run_tamp("run " + std::string(TAMP_SOURCE_DIR) + "/configs/paper/base.toml" +
+                          " --threads 1 -o " + out.string() +
+                          " --set sample.particles=16000 --set sample.psr=7.5"
+                          " --set sample.fines_content=0.1 --set prepare.max_steps=5000");
+  expect_stopped(r, out, {"did not reach equilibrium within prepare.max_steps = 5000"});
+  EXPECT_EQ(r.err.find("blow-up"), std::string::npos) << r.err;
+}
+
 // A probe too fast for quasi-static is flagged, in the JSON and the HDF5 result. At 4 x and
 // 17 x the automatic rate (12 and 3 elastic-wave transits instead of 50) this sample's G0 comes
 // out 5 % and 18 % high while the kinetic energy stays ~1e-6 of the elastic one and the wall
