@@ -10,12 +10,13 @@
 # sweeps (the full-disk ones too: FullDisk.* covers their write paths in one process), the
 # offload comparison (it needs the Release offload binary), and the checks of physics rather
 # than memory on prepared mixtures: linear against dynamic G0, FC 0/100 % within the seed
-# scatter, LAMMPS on tamp's packing, and the quasi-static flags of a too-fast probe. Every
-# other test, the fuzz-found inputs and the hostile-file tests included, runs.
+# scatter, LAMMPS on tamp's packing, the quasi-static flags of a too-fast probe, and FIRE at
+# 16 000 spheres. Every other test, the fuzz-found inputs and the hostile-file tests included,
+# runs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${TAMP_ASAN_BUILD:-build-asan}
-SKIP='CliRegression|ResumeInEachStage|CrashSafety.SigkillAtTwentyMoments|SweepRun\.|SweepFullDisk\.|Offload\.|AgreesWithDynamicProbeOnMixtureAtStrain1e6|GeneratedSamplesAgreeWithinSeedScatter|LammpsCheck\.|ProbeQuasiStaticFlagsKineticEnergyAndStressMeasuresApart'
+SKIP='CliRegression|ResumeInEachStage|CrashSafety.SigkillAtTwentyMoments|SweepRun\.|SweepFullDisk\.|Offload\.|AgreesWithDynamicProbeOnMixtureAtStrain1e6|GeneratedSamplesAgreeWithinSeedScatter|LammpsCheck\.|ProbeQuasiStaticFlagsKineticEnergyAndStressMeasuresApart|FireCapsTheStepOfASphereInFreeFlight'
 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DTAMP_SANITIZE=ON -DTAMP_BENCH=OFF >/dev/null
 cmake --build "$BUILD" -j"$(nproc)" --target tamp tamp_tests
