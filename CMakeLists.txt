@@ -68,7 +68,16 @@ if(NOT TAMP_OFFLOAD)
   set_source_files_properties(kernels/simd_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
   set_source_files_properties(kernels/simd_avx512f.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
 endif()
-target_include_directories(tamp_kernels PUBLIC ${CMAKE_SOURCE_DIR})
+# Include roots: each holds one source folder under its own name (a symbolic link), so a
+# target sees "kernels/..." or "runtime/..." only when it is given that root. No target gets the
+# repository root: a kernel that includes a runtime header, or runtime a test's, fails to build
+# (Layering.* below).
+set(TAMP_INCLUDE_ROOTS ${CMAKE_BINARY_DIR}/include)
+foreach(folder kernels runtime tests fuzz)
+  file(MAKE_DIRECTORY ${TAMP_INCLUDE_ROOTS}/${folder})
+  file(CREATE_LINK ${CMAKE_SOURCE_DIR}/${folder} ${TAMP_INCLUDE_ROOTS}/${folder}/${folder} SYMBOLIC)
+endforeach()
+target_include_directories(tamp_kernels PUBLIC ${TAMP_INCLUDE_ROOTS}/kernels)
 # xsimd is header-only; Debian's xsimd target also drags in an optional xtl link we do not use.
 get_target_property(TAMP_XSIMD_INCLUDE xsimd INTERFACE_INCLUDE_DIRECTORIES)
 target_include_directories(tamp_kernels SYSTEM PUBLIC ${TAMP_XSIMD_INCLUDE})
@@ -82,9 +91,11 @@ if(TAMP_OFFLOAD)
   target_link_options(tamp_kernels PUBLIC -fopenmp ${TAMP_OFFLOAD_FLAGS} -no-pie)
 endif()
 
-# runtime: scene, protocols, measurements, configuration, I/O, analysis.
-file(GLOB TAMP_RUNTIME_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/runtime/*.cpp)
+# runtime: scene/, stages/, measure/, io/, analysis/, sweep/, run/ (README.md); it
+# includes kernels/ and runtime/ headers, nothing else of the tree.
+file(GLOB_RECURSE TAMP_RUNTIME_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/runtime/*.cpp)
 add_library(tamp_runtime STATIC ${TAMP_RUNTIME_SOURCES})
+target_include_directories(tamp_runtime PUBLIC ${TAMP_INCLUDE_ROOTS}/runtime)
 target_link_libraries(tamp_runtime PUBLIC tamp_kernels Eigen3::Eigen toml11::toml11
                       nlohmann_json::nlohmann_json ${HDF5_C_LIBRARIES})
 target_include_directories(tamp_runtime PUBLIC ${HDF5_C_INCLUDE_DIRS})
@@ -133,6 +144,8 @@ if(TAMP_TESTS)
     target_sources(tamp_tests PRIVATE apps/sanitizer_defaults.cpp)
   endif()
   target_link_libraries(tamp_tests PRIVATE tamp_runtime GTest::gtest GTest::gtest_main)
+  # The fuzz harnesses' checks (fuzz/targets.hpp) for tests/test_fuzz_regressions.cpp.
+  target_include_directories(tamp_tests PRIVATE ${TAMP_INCLUDE_ROOTS}/fuzz)
   # TAMP_TOOLCHAIN: CliRegression compares bit for bit only under the stored result's compiler.
   target_compile_definitions(tamp_tests PRIVATE TAMP_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                              TAMP_BINARY="$<TARGET_FILE:tamp>"
@@ -150,6 +163,26 @@ if(TAMP_TESTS)
     add_test(NAME IsaObjects.ExportOnlyTheirOwnSymbols
              COMMAND bash ${CMAKE_SOURCE_DIR}/tools/check_isa_symbols.sh $<TARGET_OBJECTS:tamp_kernels>)
   endif()
+  # The layering as the build enforces it: a one-line file including a header, compiled with a
+  # target's include directories, fails where the header is out of that target's reach.
+  set(TAMP_LAYERING bash ${CMAKE_SOURCE_DIR}/tools/check_layering.sh)
+  set(TAMP_SYNTAX_CHECK ${CMAKE_CXX_COMPILER} -std=c++20 -fopenmp
+      "-I$<JOIN:$<TARGET_PROPERTY:tamp_kernels,INCLUDE_DIRECTORIES>,$<SEMICOLON>-I>")
+  add_test(NAME Layering.KernelsCannotIncludeRuntime
+           COMMAND ${TAMP_LAYERING} fails runtime/scene/scene.hpp ${TAMP_SYNTAX_CHECK}
+           COMMAND_EXPAND_LISTS)
+  add_test(NAME Layering.KernelsIncludeKernels
+           COMMAND ${TAMP_LAYERING} compiles kernels/pair_forces.hpp ${TAMP_SYNTAX_CHECK}
+           COMMAND_EXPAND_LISTS)
+  set(TAMP_RUNTIME_CHECK ${CMAKE_CXX_COMPILER} -std=c++20 -fopenmp
+      "-I$<JOIN:$<TARGET_PROPERTY:tamp_runtime,INCLUDE_DIRECTORIES>,$<SEMICOLON>-I>"
+      "-I$<JOIN:$<TARGET_PROPERTY:tamp_kernels,INTERFACE_INCLUDE_DIRECTORIES>,$<SEMICOLON>-I>")
+  add_test(NAME Layering.RuntimeCannotIncludeTests
+           COMMAND ${TAMP_LAYERING} fails tests/test_util.hpp ${TAMP_RUNTIME_CHECK}
+           COMMAND_EXPAND_LISTS)
+  add_test(NAME Layering.RuntimeIncludesRuntimeAndKernels
+           COMMAND ${TAMP_LAYERING} compiles runtime/stages/protocol.hpp ${TAMP_RUNTIME_CHECK}
+           COMMAND_EXPAND_LISTS)
   # A header included twice compiles under #pragma once, so only this notices it.
   add_test(NAME Sources.NoHeaderIncludedTwice
            COMMAND bash ${CMAKE_SOURCE_DIR}/tools/check_includes.sh ${CMAKE_SOURCE_DIR})
@@ -196,6 +229,8 @@ if(TAMP_BENCH)
   if(TAMP_BENCH_SOURCES)
     add_executable(tamp_bench ${TAMP_BENCH_SOURCES})
     target_link_libraries(tamp_bench PRIVATE tamp_runtime benchmark::benchmark)
+    # bench_linear_probe.cpp prepares its samples as the tests do (tests/test_util.hpp).
+    target_include_directories(tamp_bench PRIVATE ${TAMP_INCLUDE_ROOTS}/tests)
   endif()
 endif()
 

@@ -15,13 +15,13 @@
 #endif
 #include <nlohmann/json.hpp>
 
-#include "runtime/bench_scene.hpp"
-#include "runtime/config.hpp"
-#include "runtime/fit_report.hpp"
-#include "runtime/resources.hpp"
-#include "runtime/result_io.hpp"
-#include "runtime/run.hpp"
-#include "runtime/sweep.hpp"
+#include "runtime/run/bench_scene.hpp"
+#include "runtime/io/config.hpp"
+#include "runtime/analysis/fit_report.hpp"
+#include "runtime/run/resources.hpp"
+#include "runtime/io/result_io.hpp"
+#include "runtime/run/run.hpp"
+#include "runtime/sweep/sweep.hpp"
 
 namespace {
 

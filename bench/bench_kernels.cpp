@@ -15,9 +15,9 @@
 #include "kernels/pair_forces_simd.hpp"
 #include "kernels/parallel.hpp"
 #include "kernels/walls.hpp"
-#include "runtime/mixture.hpp"
-#include "runtime/scene.hpp"
-#include "runtime/scene_builder.hpp"
+#include "runtime/scene/mixture.hpp"
+#include "runtime/scene/scene.hpp"
+#include "runtime/scene/scene_builder.hpp"
 
 using namespace tamp;
 

@@ -1,4 +1,4 @@
-// Linear-response probe (runtime/linear_probe.hpp): which Eigen solver is faster at the default
+// Linear-response probe (runtime/stages/linear_probe/linear_probe.hpp): which Eigen solver is faster at the default
 // scene size, and the amplitude study of docs/methods.md (the dynamic probe at +-1e-7..1e-4
 // against the linear G0 of the same prepared mixture). Samples are prepared once per process
 // (FIRE, as `tamp run`; the 8000-sphere ones take minutes). Run:
@@ -8,8 +8,8 @@
 
 #include <cmath>
 
-#include "runtime/linear_probe.hpp"
-#include "runtime/protocol.hpp"
+#include "runtime/stages/linear_probe/linear_probe.hpp"
+#include "runtime/stages/protocol.hpp"
 #include "tests/test_util.hpp"
 
 using namespace tamp;

@@ -6,7 +6,7 @@
 #include <string>
 #include <string_view>
 
-#include "fuzz/targets.hpp"
+#include "targets.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static const std::filesystem::path dir = tamp::fuzz::scratch_dir();

@@ -18,13 +18,13 @@
 #include <string_view>
 #include <vector>
 
-#include "runtime/config.hpp"
-#include "runtime/fit_report.hpp"
-#include "runtime/packing.hpp"
-#include "runtime/result_io.hpp"
-#include "runtime/run.hpp"
-#include "runtime/run_table.hpp"
-#include "runtime/sweep.hpp"
+#include "runtime/io/config.hpp"
+#include "runtime/analysis/fit_report.hpp"
+#include "runtime/io/packing.hpp"
+#include "runtime/io/result_io.hpp"
+#include "runtime/run/run.hpp"
+#include "runtime/analysis/run_table.hpp"
+#include "runtime/sweep/sweep.hpp"
 
 namespace tamp::fuzz {
 

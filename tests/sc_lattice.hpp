@@ -22,10 +22,10 @@
 #include <string>
 #include <vector>
 
-#include "runtime/linear_probe.hpp"
+#include "runtime/stages/linear_probe/linear_probe.hpp"
 
-#include "runtime/scene.hpp"
-#include "runtime/scene_builder.hpp"
+#include "runtime/scene/scene.hpp"
+#include "runtime/scene/scene_builder.hpp"
 #include "test_util.hpp"
 
 namespace tamp::test {

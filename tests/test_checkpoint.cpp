@@ -25,10 +25,10 @@
 #include <vector>
 
 #include "scratch_dir.hpp"
-#include "runtime/checkpoint.hpp"
-#include "runtime/config.hpp"
-#include "runtime/result_io.hpp"
-#include "runtime/run.hpp"
+#include "runtime/io/checkpoint.hpp"
+#include "runtime/io/config.hpp"
+#include "runtime/io/result_io.hpp"
+#include "runtime/run/run.hpp"
 
 namespace fs = std::filesystem;
 using tamp::ResultData;
@@ -430,7 +430,7 @@ TEST(Resume, RefusesCheckpointOfAnotherConfigAndStartsFreshWithoutOne) {
 
 namespace {
 
-// A checkpoint image with its trailing FNV-1a checksum (runtime/checkpoint.hpp) recomputed, as
+// A checkpoint image with its trailing FNV-1a checksum (runtime/io/checkpoint.hpp) recomputed, as
 // a build that wrote these bytes would have written it.
 std::string resealed(std::string image) {
   std::uint64_t h = 14695981039346656037ull;

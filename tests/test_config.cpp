@@ -1,5 +1,5 @@
 #include "scratch_dir.hpp"
-#include "runtime/config.hpp"
+#include "runtime/io/config.hpp"
 
 #include <gtest/gtest.h>
 #include <unistd.h>

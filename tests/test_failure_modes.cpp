@@ -16,10 +16,10 @@
 #include <vector>
 
 #include "cli_util.hpp"
-#include "runtime/config.hpp"
-#include "runtime/linear_probe.hpp"
-#include "runtime/protocol.hpp"
-#include "runtime/run.hpp"
+#include "runtime/io/config.hpp"
+#include "runtime/stages/linear_probe/linear_probe.hpp"
+#include "runtime/stages/protocol.hpp"
+#include "runtime/run/run.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;

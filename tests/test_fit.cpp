@@ -1,4 +1,4 @@
-// The Cu^m analysis (runtime/fit.hpp, run_table.hpp, fit_report.hpp), `tamp fit`, `tamp predict`
+// The Cu^m analysis (runtime/analysis/fit.hpp, run_table.hpp, fit_report.hpp), `tamp fit`, `tamp predict`
 // and tools/figures.py: exact recovery of known coefficients from synthetic runs, the paper's
 // own numbers (Eq. (5), Table 2 -> Eqs. (8)-(9)), and clear errors instead of NaN tables.
 #include <gtest/gtest.h>
@@ -16,10 +16,10 @@
 #include <vector>
 
 #include "scratch_dir.hpp"
-#include "runtime/fit.hpp"
-#include "runtime/fit_report.hpp"
-#include "runtime/result_io.hpp"
-#include "runtime/run_table.hpp"
+#include "runtime/analysis/fit.hpp"
+#include "runtime/analysis/fit_report.hpp"
+#include "runtime/io/result_io.hpp"
+#include "runtime/analysis/run_table.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;

@@ -15,7 +15,7 @@
 
 #include "cli_util.hpp"
 #include "fuzz/targets.hpp"
-#include "runtime/utf8.hpp"
+#include "runtime/io/utf8.hpp"
 
 namespace fs = std::filesystem;
 

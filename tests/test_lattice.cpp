@@ -6,8 +6,8 @@
 #include <cmath>
 #include <cstdio>
 
-#include "runtime/measure.hpp"
-#include "runtime/protocol.hpp"
+#include "runtime/measure/measure.hpp"
+#include "runtime/stages/protocol.hpp"
 #include "sc_lattice.hpp"
 
 using namespace tamp;

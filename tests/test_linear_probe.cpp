@@ -1,4 +1,4 @@
-// Linear-response G0 (runtime/linear_probe.hpp, docs/methods.md "Linear-response G0"): the
+// Linear-response G0 (runtime/stages/linear_probe/linear_probe.hpp, docs/methods.md "Linear-response G0"): the
 // simple cubic crystal's closed form with every solver, agreement with the dynamic probe on a
 // small mixture at strain 1e-6, and the failure modes: what carries no load (rattlers, dangling
 // particles, isolated clusters, particles unstable on their own) is removed and counted, and
@@ -14,9 +14,9 @@
 #include <string>
 #include <vector>
 
-#include "runtime/linear_probe.hpp"
-#include "runtime/protocol.hpp"
-#include "runtime/run.hpp"
+#include "runtime/stages/linear_probe/linear_probe.hpp"
+#include "runtime/stages/protocol.hpp"
+#include "runtime/run/run.hpp"
 #include "sc_lattice.hpp"
 #include "test_util.hpp"
 

@@ -1,7 +1,7 @@
 // Contact counts and CN_m (the paper's Eq. (2)) on hand-built configurations.
 #include <gtest/gtest.h>
 
-#include "runtime/measure.hpp"
+#include "runtime/measure/measure.hpp"
 #include "test_util.hpp"
 
 using namespace tamp;

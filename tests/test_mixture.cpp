@@ -1,4 +1,4 @@
-// Tests for runtime/rng.hpp and runtime/mixture.{hpp,cpp}.
+// Tests for runtime/scene/rng.hpp and runtime/mixture.{hpp,cpp}.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -11,8 +11,8 @@
 #include <stdexcept>
 #include <vector>
 
-#include "runtime/mixture.hpp"
-#include "runtime/rng.hpp"
+#include "runtime/scene/mixture.hpp"
+#include "runtime/scene/rng.hpp"
 
 namespace tamp {
 namespace {

@@ -1,4 +1,4 @@
-// The packing reader (runtime/packing.hpp): every bad particle line is refused naming the file
+// The packing reader (runtime/io/packing.hpp): every bad particle line is refused naming the file
 // and the line (NaN, inf, a non-positive or oversized radius, a centre far outside the box); the
 // header is read on its own; a header that promises more lines than the file holds does not
 // make the reader reserve for them; `tamp run` from a packing file starts from the file's state.
@@ -10,10 +10,10 @@
 #include <string>
 
 #include "cli_util.hpp"
-#include "runtime/config.hpp"
-#include "runtime/packing.hpp"
-#include "runtime/result_io.hpp"
-#include "runtime/run.hpp"
+#include "runtime/io/config.hpp"
+#include "runtime/io/packing.hpp"
+#include "runtime/io/result_io.hpp"
+#include "runtime/run/run.hpp"
 
 namespace fs = std::filesystem;
 using namespace tamp;

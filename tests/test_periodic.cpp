@@ -17,11 +17,11 @@
 #include <vector>
 
 #include "scratch_dir.hpp"
-#include "runtime/linear_probe.hpp"
-#include "runtime/measure.hpp"
-#include "runtime/protocol.hpp"
-#include "runtime/result_io.hpp"
-#include "runtime/run.hpp"
+#include "runtime/stages/linear_probe/linear_probe.hpp"
+#include "runtime/measure/measure.hpp"
+#include "runtime/stages/protocol.hpp"
+#include "runtime/io/result_io.hpp"
+#include "runtime/run/run.hpp"
 #include "sc_lattice.hpp"
 #include "test_util.hpp"
 

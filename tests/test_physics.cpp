@@ -15,10 +15,10 @@
 #include <vector>
 
 #include "scratch_dir.hpp"
-#include "runtime/config.hpp"
-#include "runtime/packing.hpp"
-#include "runtime/result_io.hpp"
-#include "runtime/run.hpp"
+#include "runtime/io/config.hpp"
+#include "runtime/io/packing.hpp"
+#include "runtime/io/result_io.hpp"
+#include "runtime/run/run.hpp"
 
 using namespace tamp;
 
@@ -440,7 +440,7 @@ TEST(StabilityCheck, SimpleCubicIsUnstableFccIsStable) {
 }
 
 // The generator's FC 0 and FC 100 % samples of one PSR draw different random numbers (coarse
-// candidates first, then fines: runtime/mixture.hpp), so they are the same mixture in
+// candidates first, then fines: runtime/scene/mixture.hpp), so they are the same mixture in
 // distribution only: their G0 over seeds must agree within the seed scatter. Two-sample t
 // test, pooled variance, n seeds each: |t| below the two-sided 0.1 % point of Student's t with
 // 2 n - 2 = 6 degrees of freedom, 5.959.

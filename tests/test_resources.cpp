@@ -1,4 +1,4 @@
-// Resource limits (runtime/resources.hpp, docs/reliability.md "Resource limits"): the memory
+// Resource limits (runtime/run/resources.hpp, docs/reliability.md "Resource limits"): the memory
 // limit read from /proc/meminfo, cgroups and TAMP_MEMORY_LIMIT; the estimate of a run; and each
 // refusal provoked through `tamp run`: too many particles, a packing whose header promises too
 // many lines (refused before they are read), an absurd pair-list skin, a mixture the particle
@@ -15,9 +15,9 @@
 
 #include "cli_util.hpp"
 #include "kernels/pair_list.hpp"
-#include "runtime/linear_probe.hpp"
-#include "runtime/protocol.hpp"
-#include "runtime/resources.hpp"
+#include "runtime/stages/linear_probe/linear_probe.hpp"
+#include "runtime/stages/protocol.hpp"
+#include "runtime/run/resources.hpp"
 #include "sc_lattice.hpp"
 
 namespace fs = std::filesystem;

@@ -10,7 +10,7 @@
 #include <type_traits>
 #include <vector>
 
-#include "runtime/result_io.hpp"
+#include "runtime/io/result_io.hpp"
 
 namespace fs = std::filesystem;
 using tamp::ResultData;

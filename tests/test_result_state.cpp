@@ -13,10 +13,10 @@
 #include <vector>
 
 #include "scratch_dir.hpp"
-#include "runtime/config.hpp"
-#include "runtime/result_io.hpp"
-#include "runtime/run.hpp"
-#include "runtime/scene.hpp"
+#include "runtime/io/config.hpp"
+#include "runtime/io/result_io.hpp"
+#include "runtime/run/run.hpp"
+#include "runtime/scene/scene.hpp"
 
 using namespace tamp;
 

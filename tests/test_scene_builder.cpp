@@ -1,4 +1,4 @@
-// The one scene builder (runtime/scene_builder.hpp): its skin policies, its periodic-cell
+// The one scene builder (runtime/scene/scene_builder.hpp): its skin policies, its periodic-cell
 // check, and that the tests' mixture is the scene `tamp run` prepares, to the bit.
 #include <gtest/gtest.h>
 
@@ -6,8 +6,8 @@
 #include <stdexcept>
 #include <string>
 
-#include "runtime/result_io.hpp"
-#include "runtime/run.hpp"
+#include "runtime/io/result_io.hpp"
+#include "runtime/run/run.hpp"
 #include "scratch_dir.hpp"
 #include "test_util.hpp"
 

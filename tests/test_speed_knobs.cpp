@@ -15,11 +15,11 @@
 #include <vector>
 
 #include "cli_util.hpp"
-#include "runtime/checkpoint.hpp"
-#include "runtime/config.hpp"
-#include "runtime/protocol.hpp"
-#include "runtime/result_io.hpp"
-#include "runtime/run.hpp"
+#include "runtime/io/checkpoint.hpp"
+#include "runtime/io/config.hpp"
+#include "runtime/stages/protocol.hpp"
+#include "runtime/io/result_io.hpp"
+#include "runtime/run/run.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;

@@ -23,8 +23,8 @@
 #include <thread>
 #include <vector>
 
-#include "runtime/run.hpp"
-#include "runtime/sweep.hpp"
+#include "runtime/run/run.hpp"
+#include "runtime/sweep/sweep.hpp"
 
 namespace fs = std::filesystem;
 using namespace tamp;

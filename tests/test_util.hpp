@@ -6,10 +6,10 @@
 #include <random>
 #include <vector>
 
-#include "runtime/mixture.hpp"
-#include "runtime/protocol.hpp"
-#include "runtime/scene.hpp"
-#include "runtime/scene_builder.hpp"
+#include "runtime/scene/mixture.hpp"
+#include "runtime/stages/protocol.hpp"
+#include "runtime/scene/scene.hpp"
+#include "runtime/scene/scene_builder.hpp"
 
 namespace tamp::test {
 
@@ -43,7 +43,7 @@ inline void random_spheres(Scene& s, double L, double rmin, double size_ratio, s
 }
 
 // A generated mixture between six walls at its box (or in a periodic cell of that box), the
-// scene `tamp run` builds (runtime/scene_builder.hpp: paper material, frictionless, the
+// scene `tamp run` builds (runtime/scene/scene_builder.hpp: paper material, frictionless, the
 // automatic adaptive skin and near list), ready for relax_overlaps and compression.
 // fixed_skin: a skin of 0.2 r_min throughout and no near list instead, for the tests of the
 // lists themselves, which set their skins by hand and compare with and without a near list.

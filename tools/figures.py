@@ -182,7 +182,7 @@ def g0_ratio(r):
 
 
 def eq7(fc, a, b, cu_f, cu_c):
-    """Eq. (7) of the paper (as runtime/fit.hpp cu_m_eq7), for drawing the fitted curves."""
+    """Eq. (7) of the paper (as runtime/analysis/fit.hpp cu_m_eq7), for drawing the fitted curves."""
     return 2 * a * fc**3 - (3 * a + b) * fc**2 + (a + b + cu_f - cu_c) * fc + cu_c
 
 
