@@ -181,7 +181,7 @@ if(TAMP_TESTS)
            COMMAND ${TAMP_LAYERING} fails tests/test_util.hpp ${TAMP_RUNTIME_CHECK}
            COMMAND_EXPAND_LISTS)
   add_test(NAME Layering.RuntimeIncludesRuntimeAndKernels
-           COMMAND ${TAMP_LAYERING} compiles runtime/stages/protocol.hpp ${TAMP_RUNTIME_CHECK}
+           COMMAND ${TAMP_LAYERING} compiles runtime/stages/stage.hpp ${TAMP_RUNTIME_CHECK}
            COMMAND_EXPAND_LISTS)
   # A header included twice compiles under #pragma once, so only this notices it.
   add_test(NAME Sources.NoHeaderIncludedTwice

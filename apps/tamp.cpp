@@ -15,11 +15,11 @@
 #endif
 #include <nlohmann/json.hpp>
 
-#include "runtime/run/bench_scene.hpp"
-#include "runtime/io/config.hpp"
 #include "runtime/analysis/fit_report.hpp"
-#include "runtime/run/resources.hpp"
+#include "runtime/io/config.hpp"
 #include "runtime/io/result_io.hpp"
+#include "runtime/run/bench_scene.hpp"
+#include "runtime/run/resources.hpp"
 #include "runtime/run/run.hpp"
 #include "runtime/sweep/sweep.hpp"
 
@@ -50,8 +50,26 @@ void catch_stop_signals() {
   sigaction(SIGINT, &sa, nullptr);
 }
 
+// The options of `tamp bench-scene` that CLI11 does not check by itself.
+void check_bench_options(const tamp::BenchOptions& o) {
+  if (o.mode != "frictionless" && o.mode != "mindlin")
+    throw std::runtime_error("--mode must be frictionless or mindlin, got '" + o.mode + "'");
+  if (o.steps < 0) throw std::runtime_error("--steps must be >= 0");
+  if (o.threads < 1) throw std::runtime_error("--threads must be >= 1");
+  if (!(o.near_factor >= 0 && o.near_factor < 1)) {  // NaN too
+    char v[32];
+    std::snprintf(v, sizeof v, "%g", o.near_factor);
+    throw std::runtime_error(std::string("--near-factor must be in [0, 1), got ") + v);
+  }
+  if (o.simd != "auto" && o.simd != "off" && o.simd != "sse2" && o.simd != "avx2" &&
+      o.simd != "avx512f")
+    throw std::runtime_error("--simd must be auto, off, sse2, avx2 or avx512f, got '" + o.simd +
+                             "'");
+}
+
 int bench_scene_main(const std::string& path, const tamp::BenchOptions& o, bool json) {
   tamp::Packing p = tamp::read_packing(path);
+  check_bench_options(o);
   tamp::BenchResult r = tamp::run_bench_scene(p, o);
   if (json) {
     nlohmann::json j;

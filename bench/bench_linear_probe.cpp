@@ -8,8 +8,10 @@
 
 #include <cmath>
 
+#include "runtime/stages/fire.hpp"
 #include "runtime/stages/linear_probe/linear_probe.hpp"
-#include "runtime/stages/protocol.hpp"
+#include "runtime/stages/probe.hpp"
+#include "runtime/stages/relax.hpp"
 #include "tests/test_util.hpp"
 
 using namespace tamp;

@@ -18,12 +18,12 @@
 #include <string_view>
 #include <vector>
 
-#include "runtime/io/config.hpp"
 #include "runtime/analysis/fit_report.hpp"
+#include "runtime/analysis/run_table.hpp"
+#include "runtime/io/config.hpp"
 #include "runtime/io/packing.hpp"
 #include "runtime/io/result_io.hpp"
 #include "runtime/run/run.hpp"
-#include "runtime/analysis/run_table.hpp"
 #include "runtime/sweep/sweep.hpp"
 
 namespace tamp::fuzz {

@@ -96,6 +96,48 @@ void integrate(ParticleStore& ps, double dt, double alpha) {
   else integrate_kernel<Rotation, false>(ps, dt, alpha);
 }
 
+// FIRE's update of particle i (Bitzek et al. 2006, with the FIRE 2.0 restart of Guenole et al.
+// 2020), fused with its semi-implicit Euler step: with Mixing (the power was positive) the
+// velocity turns towards the force, v <- keep v + mix F / m; without, the particle steps back
+// half a step and stops. Then v += F / m dt, x += v dt. Returns |x - r|^2 at the new position
+// (r: reference positions of the next list test, or x itself for none).
+template <bool Mixing>
+struct FireArrays {
+  double *x, *y, *z, *vx, *vy, *vz;
+  const double *fx, *fy, *fz, *im, *rx, *ry, *rz;
+  double keep, mix, dt;
+  double operator()(std::int64_t i) const {
+    const double m = im[i];
+    double ux = vx[i], uy = vy[i], uz = vz[i];
+    if constexpr (Mixing) {
+      ux = keep * ux + mix * m * fx[i];
+      uy = keep * uy + mix * m * fy[i];
+      uz = keep * uz + mix * m * fz[i];
+    } else {
+      x[i] -= 0.5 * dt * ux, y[i] -= 0.5 * dt * uy, z[i] -= 0.5 * dt * uz;
+      ux = uy = uz = 0.0;
+    }
+    const double a = m * dt;
+    ux += a * fx[i], uy += a * fy[i], uz += a * fz[i];
+    vx[i] = ux, vy[i] = uy, vz[i] = uz;
+    const double xi = x[i] + dt * ux, yi = y[i] + dt * uy, zi = z[i] + dt * uz;
+    x[i] = xi, y[i] = yi, z[i] = zi;
+    const double dx = xi - rx[i], dy = yi - ry[i], dz = zi - rz[i];
+    return dx * dx + dy * dy + dz * dz;
+  }
+};
+
+// One FIRE step of every particle (FireArrays; the branch a template argument, so the loop has
+// no condition and vectorises): max |x - r|^2 over the particles, exact in any order.
+template <bool Mixing>
+double fire_integrate(ParticleStore& ps, double keep, double mix, double dt, const double* rx,
+                      const double* ry, const double* rz) {
+  const FireArrays<Mixing> f{ps.x.data(),  ps.y.data(),  ps.z.data(),  ps.vx.data(),
+                             ps.vy.data(), ps.vz.data(), ps.fx.data(), ps.fy.data(),
+                             ps.fz.data(), ps.inv_mass.data(), rx, ry, rz, keep, mix, dt};
+  return parallel_for_simd_max(ps.n, f);
+}
+
 // Affine map of one coordinate of a periodic cell about its lower corner: p -> lo + f (p - lo).
 inline void affine_map(double* p, std::int64_t n, double lo, double f) {
   TAMP_TARGET_FOR_SIMD(map(tofrom : p[0:n]))

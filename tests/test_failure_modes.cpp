@@ -17,9 +17,13 @@
 
 #include "cli_util.hpp"
 #include "runtime/io/config.hpp"
-#include "runtime/stages/linear_probe/linear_probe.hpp"
-#include "runtime/stages/protocol.hpp"
 #include "runtime/run/run.hpp"
+#include "runtime/stages/fire.hpp"
+#include "runtime/stages/linear_probe/linear_probe.hpp"
+#include "runtime/stages/probe.hpp"
+#include "runtime/stages/relax.hpp"
+#include "runtime/stages/servo.hpp"
+#include "runtime/stages/time_step.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;

@@ -18,8 +18,8 @@
 #include "scratch_dir.hpp"
 #include "runtime/analysis/fit.hpp"
 #include "runtime/analysis/fit_report.hpp"
-#include "runtime/io/result_io.hpp"
 #include "runtime/analysis/run_table.hpp"
+#include "runtime/io/result_io.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;

@@ -7,7 +7,9 @@
 #include <cstdio>
 
 #include "runtime/measure/measure.hpp"
-#include "runtime/stages/protocol.hpp"
+#include "runtime/stages/compress.hpp"
+#include "runtime/stages/probe.hpp"
+#include "runtime/stages/servo.hpp"
 #include "sc_lattice.hpp"
 
 using namespace tamp;

@@ -14,9 +14,10 @@
 #include <string>
 #include <vector>
 
-#include "runtime/stages/linear_probe/linear_probe.hpp"
-#include "runtime/stages/protocol.hpp"
 #include "runtime/run/run.hpp"
+#include "runtime/stages/compress.hpp"
+#include "runtime/stages/linear_probe/linear_probe.hpp"
+#include "runtime/stages/probe.hpp"
 #include "sc_lattice.hpp"
 #include "test_util.hpp"
 

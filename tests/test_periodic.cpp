@@ -17,11 +17,15 @@
 #include <vector>
 
 #include "scratch_dir.hpp"
-#include "runtime/stages/linear_probe/linear_probe.hpp"
-#include "runtime/measure/measure.hpp"
-#include "runtime/stages/protocol.hpp"
 #include "runtime/io/result_io.hpp"
+#include "runtime/measure/measure.hpp"
 #include "runtime/run/run.hpp"
+#include "runtime/stages/compress.hpp"
+#include "runtime/stages/fire.hpp"
+#include "runtime/stages/linear_probe/linear_probe.hpp"
+#include "runtime/stages/probe.hpp"
+#include "runtime/stages/relax.hpp"
+#include "runtime/stages/time_step.hpp"
 #include "sc_lattice.hpp"
 #include "test_util.hpp"
 

@@ -15,9 +15,9 @@
 
 #include "cli_util.hpp"
 #include "kernels/pair_list.hpp"
-#include "runtime/stages/linear_probe/linear_probe.hpp"
-#include "runtime/stages/protocol.hpp"
 #include "runtime/run/resources.hpp"
+#include "runtime/stages/compress.hpp"
+#include "runtime/stages/linear_probe/linear_probe.hpp"
 #include "sc_lattice.hpp"
 
 namespace fs = std::filesystem;

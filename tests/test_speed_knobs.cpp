@@ -17,9 +17,12 @@
 #include "cli_util.hpp"
 #include "runtime/io/checkpoint.hpp"
 #include "runtime/io/config.hpp"
-#include "runtime/stages/protocol.hpp"
 #include "runtime/io/result_io.hpp"
 #include "runtime/run/run.hpp"
+#include "runtime/stages/fire.hpp"
+#include "runtime/stages/probe.hpp"
+#include "runtime/stages/relax.hpp"
+#include "runtime/stages/time_step.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;

@@ -7,9 +7,10 @@
 #include <vector>
 
 #include "runtime/scene/mixture.hpp"
-#include "runtime/stages/protocol.hpp"
 #include "runtime/scene/scene.hpp"
 #include "runtime/scene/scene_builder.hpp"
+#include "runtime/stages/fire.hpp"
+#include "runtime/stages/relax.hpp"
 
 namespace tamp::test {
 

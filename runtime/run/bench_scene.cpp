@@ -1,9 +1,7 @@
 #include "runtime/run/bench_scene.hpp"
 
 #include <chrono>
-#include <cstdio>
 #include <omp.h>
-#include <stdexcept>
 #include <string>
 
 #include "kernels/pair_forces_simd.hpp"
@@ -12,15 +10,6 @@
 namespace tamp {
 
 BenchResult run_bench_scene(const Packing& p, const BenchOptions& o) {
-  if (o.mode != "frictionless" && o.mode != "mindlin")
-    throw std::runtime_error("--mode must be frictionless or mindlin, got '" + o.mode + "'");
-  if (o.steps < 0) throw std::runtime_error("--steps must be >= 0");
-  if (o.threads < 1) throw std::runtime_error("--threads must be >= 1");
-  if (!(o.near_factor >= 0 && o.near_factor < 1)) {  // NaN too
-    char v[32];
-    std::snprintf(v, sizeof v, "%g", o.near_factor);
-    throw std::runtime_error(std::string("--near-factor must be in [0, 1), got ") + v);
-  }
   omp_set_num_threads(o.threads);
   double rmin = 1e300, rsum = 0.0;
   for (double r : p.r) rmin = std::min(rmin, r), rsum += r;
@@ -37,10 +26,6 @@ BenchResult run_bench_scene(const Packing& p, const BenchOptions& o) {
   spec.model = model;
   Scene s = build_scene({p.x, p.y, p.z, p.r}, spec);
   s.grid.multilevel = o.multilevel;
-  if (o.simd != "auto" && o.simd != "off" && o.simd != "sse2" && o.simd != "avx2" &&
-      o.simd != "avx512f")
-    throw std::runtime_error("--simd must be auto, off, sse2, avx2 or avx512f, got '" + o.simd +
-                             "'");
   s.simd = o.simd != "off";
   s.simd_isa = o.simd == "auto" || o.simd == "off" ? "" : o.simd;
   s.dt = o.dt > 0 ? o.dt : 0.2 * rayleigh_time(rmin, s.density, s.material.shear_modulus,

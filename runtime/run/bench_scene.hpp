@@ -30,6 +30,8 @@ struct BenchResult {
   std::string kernel;  // the pair kernel that ran: scalar or the SIMD ISA
 };
 
+// o as the command line checks it (apps/tamp.cpp): a known mode and kernel, steps >= 0,
+// threads >= 1, near_factor in [0, 1).
 BenchResult run_bench_scene(const Packing& p, const BenchOptions& o);
 
 }  // namespace tamp

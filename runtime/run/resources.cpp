@@ -17,8 +17,8 @@
 #include <stdexcept>
 #include <thread>
 
-#include "runtime/scene/mixture.hpp"
 #include "runtime/io/packing.hpp"
+#include "runtime/scene/mixture.hpp"
 
 namespace tamp {
 namespace {

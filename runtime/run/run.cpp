@@ -13,15 +13,19 @@
 #include <stdexcept>
 
 #include "runtime/io/checkpoint.hpp"
-#include "runtime/stages/linear_probe/linear_probe.hpp"
-#include "runtime/measure/measure.hpp"
-#include "runtime/scene/mixture.hpp"
 #include "runtime/io/packing.hpp"
-#include "runtime/stages/protocol.hpp"
-#include "runtime/run/resources.hpp"
 #include "runtime/io/result_io.hpp"
+#include "runtime/measure/measure.hpp"
+#include "runtime/run/resources.hpp"
+#include "runtime/scene/mixture.hpp"
 #include "runtime/scene/scene.hpp"
 #include "runtime/scene/scene_builder.hpp"
+#include "runtime/stages/compress.hpp"
+#include "runtime/stages/fire.hpp"
+#include "runtime/stages/linear_probe/linear_probe.hpp"
+#include "runtime/stages/probe.hpp"
+#include "runtime/stages/relax.hpp"
+#include "runtime/stages/time_step.hpp"
 
 namespace tamp {
 namespace {
@@ -194,21 +198,6 @@ void record_prepared(const Scene& s, const SampleConfig& sc, nlohmann::json& j) 
       (st.contact_stress[0][0] + st.contact_stress[1][1] + st.contact_stress[2][2]) / 3.0;
   j["unbalanced_ratio"] = st.unbalanced_ratio;
   j["dt"] = s.dt;
-}
-
-void record_probe(const ProbeResult& pr, nlohmann::json& j) {
-  j["G0"] = pr.G0;
-  j["G0_contact"] = pr.G0_contact;
-  j["gamma"] = pr.gamma;
-  j["d_sigma1"] = pr.d_sigma1;
-  j["d_eps1"] = pr.d_eps1;
-  j["d_eps2"] = pr.d_eps2;
-  j["d_eps3"] = pr.d_eps3;
-  j["probe_strain_rate"] = pr.strain_rate;
-  j["probe_max_kinetic_ratio"] = pr.max_kinetic_ratio;
-  j["probe_max_unbalanced_ratio"] = pr.max_unbalanced_ratio;
-  j["probe_transit_times"] = pr.transit_times;
-  j["probe_quasi_static"] = pr.quasi_static;
 }
 
 // The fields of the config and of the final state; the PSD does not depend on the store order.
@@ -499,25 +488,20 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
   for (; r.stage < stages.size(); ++r.stage) {
     Stage& stage = *stages[r.stage];
     run_stage(stage, s, r.history, progress, at_boundary);
-    const bool scaled = s.mass_scaling > 1.0 || s.stiffness_masses;
-    if ((&stage == &compress || &stage == &fire) && scaled) {
-      // Density scaling ends with the preparation: the probe runs with the true masses, at
-      // their time step (the equilibrium reached does not depend on the masses).
-      set_inertia(s, 1.0);
-      update_time_step(s, cfg.prepare.time_step_safety, cfg.prepare.confining_stress);
-    }
-    if (&stage == &compress || &stage == &fire) {
+    if (stage.kind == StageKind::Compress) {
+      if (s.mass_scaling > 1.0 || s.stiffness_masses) {
+        // Density scaling ends with the preparation: the probe runs with the true masses, at
+        // their time step (the equilibrium reached does not depend on the masses).
+        set_inertia(s, 1.0);
+        update_time_step(s, cfg.prepare.time_step_safety, cfg.prepare.confining_stress);
+      }
       // The stage ended with forces computed for its final positions (criteria_hold_now):
       // the state measured here is the one kept, stored and probed.
       record_prepared(s, cfg.sample, r.summary);
       r.prepared = {in_user_order(s, s.ps.x), in_user_order(s, s.ps.y), in_user_order(s, s.ps.z),
                     state_box(s)};
     }
-    if (&stage == &probe) record_probe(probe.result(), r.summary);
-    if (&stage == &linear) {
-      record_probe(linear.result().probe, r.summary);
-      r.summary.update(linear_probe_summary(linear.result()));
-    }
+    stage.report(r.summary);
     r.summary["steps_" + stage.timing.name] = stage.timing.steps;
     r.summary["wall_s_" + stage.timing.name] = stage.timing.wall_s;
   }

@@ -15,7 +15,8 @@
 namespace tamp {
 
 namespace {
-struct History {
+// One touching pair's tangential spring, kept across list rebuilds.
+struct SpringRecord {
   std::uint64_t key;
   double s[3];  // tangential force on the member of lower id
 };
@@ -27,8 +28,8 @@ std::uint64_t pair_key(std::int32_t a, std::int32_t b) {
 
 // Tangential history of the touching pairs, keyed by the user's particle ids so it survives
 // reordering and list changes, in pair order.
-std::vector<History> collect_history(const Scene& s) {
-  std::vector<History> hist;
+std::vector<SpringRecord> collect_history(const Scene& s) {
+  std::vector<SpringRecord> hist;
   const ParticleStore& ps = s.ps;
   for (std::int64_t p = 0; p < s.list.size(); ++p) {
     if (s.state.fn[p] <= 0.0) continue;
@@ -41,15 +42,15 @@ std::vector<History> collect_history(const Scene& s) {
 }
 
 // Puts collected history back on the pairs of the (new) list; the others start at zero.
-void restore_history_by_search(std::vector<History> hist, Scene& s) {
+void restore_history_by_search(std::vector<SpringRecord> hist, Scene& s) {
   std::sort(hist.begin(), hist.end(),
-            [](const History& a, const History& b) { return a.key < b.key; });
+            [](const SpringRecord& a, const SpringRecord& b) { return a.key < b.key; });
   const ParticleStore& ps = s.ps;
   for (std::int64_t p = 0; p < s.list.size() && !hist.empty(); ++p) {
     const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
     const std::uint64_t k = pair_key(ps.id[i], ps.id[j]);
     auto it = std::lower_bound(hist.begin(), hist.end(), k,
-                               [](const History& h, std::uint64_t v) { return h.key < v; });
+                               [](const SpringRecord& h, std::uint64_t v) { return h.key < v; });
     if (it == hist.end() || it->key != k) continue;
     const double sign = ps.id[i] < ps.id[j] ? 1.0 : -1.0;
     s.state.sx[p] = sign * it->s[0];
@@ -62,7 +63,7 @@ void restore_history_by_search(std::vector<History> hist, Scene& s) {
 // The same, faster: few listed pairs touch (rattling fines, skin pairs), so each kept spring
 // looks for its pair in the two rows it can be in, instead of every listed pair searching the
 // history; the same pairs get the same values.
-void restore_history(const std::vector<History>& hist, Scene& s) {
+void restore_history(const std::vector<SpringRecord>& hist, Scene& s) {
   if (hist.empty()) return;
   const ParticleStore& ps = s.ps;
   const std::int64_t n = ps.n;
@@ -77,7 +78,7 @@ void restore_history(const std::vector<History>& hist, Scene& s) {
   }
   const std::int64_t* rs = s.list.row_start.data();
   const std::int32_t* pj = s.list.pair_j.data();
-  for (const History& h : hist) {
+  for (const SpringRecord& h : hist) {
     const auto lo = static_cast<std::int32_t>(h.key >> 32);
     const auto hi = static_cast<std::int32_t>(h.key & 0xffffffffu);
     if (hi >= n) continue;  // a sphere no longer in the store
@@ -173,7 +174,7 @@ void Scene::rebuild() {
   }
   last_rebuild_step_ = step_count;
   // 1. Tangential history.
-  std::vector<History> hist;
+  std::vector<SpringRecord> hist;
   if (built_ && state_tangential_) hist = collect_history(*this);
   // 2. Wrap periodic coordinates into the primary cell.
   double* pos[3] = {ps.x.data(), ps.y.data(), ps.z.data()};
@@ -247,7 +248,7 @@ void Scene::refresh_near() {
     near_skin =
         adapt(near_skin, step_count - last_near_step_, 25, kNearLongSteps, near_min, near_max);
   near_skin = std::min(near_skin, 0.5 * skin);
-  std::vector<History> hist;
+  std::vector<SpringRecord> hist;
   if (state_tangential_) hist = collect_history(*this);
   filter_pair_list(outer_, ps.x.data(), ps.y.data(), ps.z.data(), ps.radius.data(), domain,
                    near_skin, list, balance.cost(ps.n));

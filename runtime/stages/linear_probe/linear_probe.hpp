@@ -16,7 +16,8 @@
 #include <string>
 #include <vector>
 
-#include "runtime/stages/protocol.hpp"
+#include "runtime/stages/probe.hpp"
+#include "runtime/stages/stage.hpp"
 
 namespace tamp {
 
@@ -115,11 +116,12 @@ LinearProbeResult linear_probe(Scene& s, const ProbeSettings& p,
 class LinearProbeStage : public Stage {
  public:
   explicit LinearProbeStage(const ProbeSettings& p, const LinearProbeOptions& o = {})
-      : Stage("probe"), p_(p), o_(o) {}
+      : Stage(StageKind::Probe, "probe"), p_(p), o_(o) {}
   void begin(Scene&) override {}
   bool step(Scene& s, History& h, Progress& pr) override;
   void io(StateIO&) override {}
   const LinearProbeResult& result() const { return res_; }  // complete once step() returned
+  void report(nlohmann::json& summary) const override;  // the probe's fields and linear_*
  private:
   ProbeSettings p_;
   LinearProbeOptions o_;
