@@ -28,7 +28,7 @@ Scene prepared(long n, double psr, double fc, std::uint64_t seed, long relax_ste
   Scene s = test::walled_mixture(spec);
   History h;
   Progress pr(false);
-  PrepareSettings p;
+  PrepareConfig p;
   p.relax_steps = relax_steps;
   p.unbalanced_ratio = unbalanced_ratio;
   p.stress_tolerance = stress_tolerance;
@@ -59,9 +59,9 @@ const Scene& study_scene(int tight) {
   return s;
 }
 
-ProbeSettings probe(double strain) {
-  ProbeSettings q;
-  q.shear_strain = strain;
+Config probe(double strain) {
+  Config q;
+  q.probe.shear_strain = strain;
   return q;
 }
 

@@ -169,6 +169,9 @@ TEST(Config, EveryKeyParses) {
 
 TEST(Config, UnknownKeysAndSections) {
   expect_message(parse_error("[sample]\ncolour = 1\n"), {"bad.toml: sample.colour: unknown key"});
+  // A key no longer read is refused like any other (a config of an earlier build).
+  expect_message(parse_error("[probe]\nrelax_steps = 20000\n"),
+                 {"bad.toml: probe.relax_steps: unknown key"});
   expect_message(parse_error("[prep]\nx = 1\n"), {"bad.toml: prep: unknown section"});
   expect_message(parse_error("particles = 10\n"), {"bad.toml: particles: unknown key"});
   expect_message(parse_error("sample = 3\n"), {"bad.toml: sample: expected a table, got integer"});

@@ -139,12 +139,12 @@ TEST(FailureModes, FireTooLargeStepIsCappedAtTheCriticalStep) {
   Scene s = test::walled_mixture(test::tiny_mixture());
   History h;
   Progress pr(false);
-  PrepareSettings p;
+  PrepareConfig p;
   p.relax_steps = 1000;
   p.unbalanced_ratio = 1e-4;
   relax_overlaps(s, p, h, pr);
   p.time_step_safety = 2.0;
-  p.history_interval = 1;  // every step's dt
+  h.interval = 1;  // every step's dt
   const std::size_t first = h.columns[0].size();
   compress_fire(s, p, h, pr);
   // FIRE's cap is min(critical, reference step), so never above the reference step.
@@ -256,8 +256,8 @@ TEST(FailureModes, LinearProbeRemovesFloatersAndRattlers) {
   for (int k = 0; k < 3; ++k)
     triangle.push_back({v[0] + c * std::cos(2 * M_PI * k / 3), v[1] + c * std::sin(2 * M_PI * k / 3),
                         v[2], rho});
-  ProbeSettings q;
-  q.shear_strain = 1e-6;
+  Config q;
+  q.probe.shear_strain = 1e-6;
   Scene plain = copy_with(s, all_of(s), {}), floating = copy_with(s, all_of(s), triangle);
   const LinearProbeResult a = linear_probe(plain, q), b = linear_probe(floating, q);
   ASSERT_TRUE(std::isfinite(b.probe.G0));
@@ -338,8 +338,8 @@ TEST(FailureModes, FloatPositionsAtTheProbeStrainQuantified) {
   // Worse in a time loop: the axial wall's move per step at the automatic probe rate is below
   // the spacing of floats at its position, so a float position update would round it away.
   Scene t = s;
-  ProbeSettings q;
-  q.shear_strain = gamma;
+  Config q;
+  q.probe.shear_strain = gamma;
   ProbeStage probe(q);
   probe.begin(t);
   const double per_step = std::fabs(t.walls.velocity[5]) * t.dt;

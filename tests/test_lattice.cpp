@@ -22,7 +22,7 @@ TEST(Lattice, SimpleCubicBetweenServoWallsMatchesClosedForm) {
   Scene s = sc_crystal(n, R);
   History h;
   Progress pr(false);
-  PrepareSettings p;
+  PrepareConfig p;
   p.confining_stress = sigma0;
   p.unbalanced_ratio = 1e-6;
   p.stress_tolerance = 1e-4;
@@ -34,9 +34,9 @@ TEST(Lattice, SimpleCubicBetweenServoWallsMatchesClosedForm) {
   EXPECT_EQ(c.np0, 0);
   EXPECT_EQ(c.np1, 0);
   EXPECT_NEAR(c.cn_m, 6.0 * (n - 1) / n, 1e-12);
-  ProbeSettings q;
-  q.confining_stress = sigma0;
-  q.shear_strain = 1e-5;
+  Config q;
+  q.prepare.confining_stress = sigma0;
+  q.probe.shear_strain = 1e-5;
   ProbeResult r = triaxial_probe(s, q, h, pr);
   const test::ScClosedForm cf = sc_closed_form(n, R, sigma0, r.gamma, s.material);
   EXPECT_NEAR(st.void_ratio / cf.e, 1.0, 1e-3);
@@ -59,11 +59,11 @@ TEST(Servo, WallStressConvergesWithoutOscillation) {
   Scene s = sc_crystal(n, R);
   History h;
   Progress pr(false);
-  PrepareSettings p;
+  PrepareConfig p;
   p.confining_stress = sigma0;
   p.unbalanced_ratio = 1e-6;
   p.stress_tolerance = 1e-4;
-  p.history_interval = 10;
+  h.interval = 10;
   // Measured on this crystal: gain 0.5 overshoots by 2.5 % and crosses the target 13 times
   // before settling, 0.2 by 1.8 % (16 crossings); 0.1 and 0.05 approach monotonically.
   p.servo_gain = 0.1;

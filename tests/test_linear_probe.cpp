@@ -32,7 +32,7 @@ Scene prepared_crystal(int n, double R) {
   Scene s = test::sc_crystal(n, R);
   History h;
   Progress pr(false);
-  PrepareSettings p;
+  PrepareConfig p;
   p.confining_stress = kSigma0;
   p.unbalanced_ratio = 1e-6;
   p.stress_tolerance = 1e-4;
@@ -41,10 +41,10 @@ Scene prepared_crystal(int n, double R) {
   return s;
 }
 
-ProbeSettings probe(double strain) {
-  ProbeSettings q;
-  q.confining_stress = kSigma0;
-  q.shear_strain = strain;
+Config probe(double strain) {
+  Config q;
+  q.prepare.confining_stress = kSigma0;
+  q.probe.shear_strain = strain;
   return q;
 }
 
@@ -92,7 +92,7 @@ std::array<double, 4> wedged(const Scene& s, int n, double R, double overlap) {
   return {0.5 * (a[0] + b[0]), my + off * (c[1] - my) / dn, mz + off * (c[2] - mz) / dn, r};
 }
 
-std::string error_of(Scene& s, const ProbeSettings& q) {
+std::string error_of(Scene& s, const Config& q) {
   try {
     linear_probe(s, q);
   } catch (const std::runtime_error& e) {

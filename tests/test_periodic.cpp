@@ -53,10 +53,10 @@ double off_lattice(const Scene& s, int n, double a) {
   return worst;
 }
 
-ProbeSettings probe(double strain) {
-  ProbeSettings q;
-  q.confining_stress = kSigma0;
-  q.shear_strain = strain;
+Config probe(double strain) {
+  Config q;
+  q.prepare.confining_stress = kSigma0;
+  q.probe.shear_strain = strain;
   return q;
 }
 
@@ -112,12 +112,12 @@ TEST_P(PeriodicServo, ReachesTargetStressOnLattice) {
   Scene s = test::sc_periodic_crystal(n, kR, 2 * kR);
   History h;
   Progress pr(false);
-  PrepareSettings p;
+  PrepareConfig p;
   p.confining_stress = kSigma0;
   p.unbalanced_ratio = 1e-6;
   p.stress_tolerance = 1e-4;
   p.max_steps = 400000;
-  p.history_interval = 10;
+  h.interval = 10;
   const StageTiming t = std::string(GetParam()) == "fire" ? compress_fire(s, p, h, pr)
                                                             : compress_isotropic(s, p, h, pr);
   EXPECT_GT(t.steps, 0);
@@ -146,7 +146,7 @@ TEST_P(PeriodicServo, ReachesTargetStressOnMixture) {
   Scene s = test::periodic_mixture(test::tiny_mixture(100, 0.55));
   History h;
   Progress pr(false);
-  PrepareSettings p;
+  PrepareConfig p;
   p.relax_steps = 400;
   relax_overlaps(s, p, h, pr);
   const double L0 = s.domain.length[0];
@@ -212,7 +212,7 @@ TEST(PeriodicCell, SimpleCubicG0MatchesClosedForm) {
 // a mixture prepared by FIRE with the default criteria (configs/ci/tiny.toml's sample in a
 // periodic cell: 400 spheres, PSR 2, FC 30 %).
 TEST(PeriodicCell, LinearAgreesWithDynamicProbeOnMixtureAtStrain1e6) {
-  const PrepareSettings p = test::fire_settings();
+  const PrepareConfig p = test::fire_settings();
   Scene s = test::fire_prepared(test::periodic_mixture(test::tiny_mixture()), p);
   History h;
   Progress pr(false);

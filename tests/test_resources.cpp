@@ -201,12 +201,12 @@ TEST(MemoryRefusal, LinearProbeSolveAboveTheLimit) {
   Scene s = test::sc_crystal(4, 1e-3);
   History h;
   Progress pr(false);
-  PrepareSettings p;
+  PrepareConfig p;
   p.unbalanced_ratio = 1e-6;
   p.stress_tolerance = 1e-4;
   compress_isotropic(s, p, h, pr);
-  ProbeSettings q;
-  q.shear_strain = 1e-6;
+  Config q;
+  q.probe.shear_strain = 1e-6;
   LinearProbeOptions o;
   o.memory_limit = 1e5;  // bytes: below the 64 spheres' solve
   std::string e;

@@ -57,7 +57,7 @@ Scene prepared_dense(int spheres = 100) {
   Scene s = test::walled_mixture(test::tiny_mixture(spheres, 0.55));
   History h;
   Progress pr(false);
-  PrepareSettings p;
+  PrepareConfig p;
   p.relax_steps = 400;
   p.unbalanced_ratio = 1e-3;
   p.stress_tolerance = 1e-2;
@@ -348,16 +348,16 @@ TEST(FrictionlessProbe, SlidingAtZeroFrictionSkipsTangentialState) {
   const Scene prepared = prepared_dense();
   History h;
   Progress pr(false);
-  ProbeSettings q;
-  q.sliding = true;
-  q.friction = 0.0;
+  Config q;
+  q.probe.sliding = true;
+  q.material.friction = 0.0;
   Scene skip = prepared;
   const ProbeResult a = triaxial_probe(skip, q, h, pr);
   EXPECT_EQ(skip.model, ContactModel::Frictionless);
   EXPECT_FALSE(skip.rotation);
   EXPECT_TRUE(skip.state.sx.empty());
 
-  q.friction = 1e-300;  // the sliding model, springs carried and capped at ~0
+  q.material.friction = 1e-300;  // the sliding model, springs carried and capped at ~0
   Scene full = prepared;
   const ProbeResult b = triaxial_probe(full, q, h, pr);
   EXPECT_EQ(full.model, ContactModel::MindlinSliding);

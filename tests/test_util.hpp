@@ -75,13 +75,13 @@ inline Scene periodic_mixture(const MixtureSpec& spec) { return mixture_scene(sp
 
 // The tests' preparation: 1000 relaxation steps (tiny.toml's), then FIRE to the default
 // criteria or the unbalanced ratio given.
-inline PrepareSettings fire_settings(double unbalanced_ratio = PrepareSettings{}.unbalanced_ratio) {
-  PrepareSettings p;
+inline PrepareConfig fire_settings(double unbalanced_ratio = PrepareConfig{}.unbalanced_ratio) {
+  PrepareConfig p;
   p.relax_steps = 1000;
   p.unbalanced_ratio = unbalanced_ratio;
   return p;
 }
-inline Scene fire_prepared(Scene s, const PrepareSettings& p = fire_settings()) {
+inline Scene fire_prepared(Scene s, const PrepareConfig& p = fire_settings()) {
   History h;
   Progress pr(false);
   relax_overlaps(s, p, h, pr);

@@ -113,42 +113,11 @@ std::vector<T> in_user_order(const Scene& s, const AlignedVector<T>& a) {
   return out;
 }
 
-PrepareSettings prepare_settings(const Config& cfg) {
-  PrepareSettings ps;
-  ps.confining_stress = cfg.prepare.confining_stress;
-  ps.unbalanced_ratio = cfg.prepare.unbalanced_ratio;
-  ps.stress_tolerance = cfg.prepare.stress_tolerance;
-  ps.local_damping = cfg.prepare.local_damping;
-  ps.time_step_safety = cfg.prepare.time_step_safety;
-  ps.servo_gain = cfg.prepare.servo_gain;
-  ps.max_wall_speed = cfg.prepare.max_wall_speed;
-  // A packing is taken as it is: no overlap relaxation.
-  ps.relax_steps = cfg.sample.packing.empty() ? cfg.prepare.relax_steps : 0;
-  ps.relax_reset_interval = cfg.prepare.relax_reset_interval;
-  ps.max_steps = cfg.prepare.max_steps;
-  ps.check_interval = cfg.prepare.check_interval;
-  if (cfg.prepare.masses == "stiffness") {
-    if (cfg.prepare.method != "fire")
-      throw std::runtime_error(cfg.source + ": prepare.masses: \"stiffness\" needs "
-                               "prepare.method = \"fire\" (it is \"" + cfg.prepare.method + "\")");
-    ps.stiffness_masses_below = cfg.prepare.stiffness_masses_below;
-  }
-  ps.history_interval = cfg.output.history_interval;
-  return ps;
-}
-
-ProbeSettings probe_settings(const Config& cfg) {
-  ProbeSettings pb;
-  pb.shear_strain = cfg.probe.shear_strain;
-  pb.strain_rate = cfg.probe.strain_rate;
-  pb.confining_stress = cfg.prepare.confining_stress;
-  pb.sliding = cfg.probe.sliding;
-  pb.friction = cfg.material.friction;
-  pb.servo_gain = cfg.prepare.servo_gain;
-  pb.local_damping = cfg.prepare.local_damping;
-  pb.max_steps = cfg.probe.max_steps;
-  pb.history_interval = cfg.output.history_interval;
-  return pb;
+// Settings that hold only together (the config reader checks each key alone).
+void check_prepare_masses(const Config& cfg) {
+  if (cfg.prepare.masses == "stiffness" && cfg.prepare.method != "fire")
+    throw std::runtime_error(cfg.source + ": prepare.masses: \"stiffness\" needs "
+                             "prepare.method = \"fire\" (it is \"" + cfg.prepare.method + "\")");
 }
 
 // Summary fields fixed by the generation.
@@ -392,14 +361,15 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
   const std::clock_t c0 = std::clock();
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
   check_run_memory(cfg, machine_memory_limit());  // before anything is read or allocated
-  const PrepareSettings ps = prepare_settings(cfg);
-  RelaxStage relax(ps);
-  CompressStage compress(ps);
-  FireStage fire(ps);
-  ProbeStage probe(probe_settings(cfg));
-  LinearProbeStage linear(probe_settings(cfg));
+  check_prepare_masses(cfg);
+  RelaxStage relax(cfg.prepare);
+  CompressStage compress(cfg.prepare);
+  FireStage fire(cfg.prepare);
+  ProbeStage probe(cfg);
+  LinearProbeStage linear(cfg);
   std::vector<Stage*> stages;
-  if (ps.relax_steps > 0) stages.push_back(&relax);
+  // A packing is taken as it is: no overlap relaxation.
+  if (cfg.sample.packing.empty() && cfg.prepare.relax_steps > 0) stages.push_back(&relax);
   if (cfg.prepare.method == "fire") stages.push_back(&fire);
   else stages.push_back(&compress);
   if (cfg.probe.method == "linear") stages.push_back(&linear);
@@ -410,6 +380,7 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
     throw std::runtime_error(out_path + ": a result file must not have the extension .ckpt");
   if (!out_path.empty()) check_can_write(out_path);  // not only once the run is done
   RunState r;
+  r.history.interval = cfg.output.history_interval;
   bool resumed = false;
   if (opt.resume && !ckpt.empty()) {
     if (std::filesystem::exists(ckpt)) {

@@ -116,8 +116,8 @@ void io_pair_list(StateIO& a, const std::string& name, PairList& l, bool rows_on
 // One step of the adaptive rule shared by the skin and the near skin.
 double adapt(double v, std::int64_t lasted, std::int64_t short_steps, std::int64_t long_steps,
              double lo, double hi) {
-  if (lasted < short_steps) return std::min(v * 1.25, hi);
-  if (lasted > long_steps) return std::max(v / 1.25, lo);
+  if (lasted < short_steps) return std::min(v * Scene::kSkinStep, hi);
+  if (lasted > long_steps) return std::max(v / Scene::kSkinStep, lo);
   return v;
 }
 }  // namespace
@@ -162,7 +162,8 @@ void Scene::set_model(ContactModel m) {
 
 void Scene::rebuild() {
   if (built_ && skin_max > skin_min && skin_min > 0.0)
-    skin = adapt(skin, step_count - last_rebuild_step_, 100, 1000, skin_min, skin_max);
+    skin = adapt(skin, step_count - last_rebuild_step_, kSkinShortSteps, kSkinLongSteps, skin_min,
+                 skin_max);
   // A periodic cell bounds the skin: the pair list needs edges of 2 (2 r_max + skin), and a
   // stress-controlled cell shrinks (a smaller skin costs rebuilds, never contacts).
   if (domain.periodic[0] || domain.periodic[1] || domain.periodic[2]) {
@@ -246,7 +247,8 @@ void Scene::rebuild() {
 void Scene::refresh_near() {
   if (near_adaptive())
     near_skin =
-        adapt(near_skin, step_count - last_near_step_, 25, kNearLongSteps, near_min, near_max);
+        adapt(near_skin, step_count - last_near_step_, kNearShortSteps, kNearLongSteps, near_min,
+              near_max);
   near_skin = std::min(near_skin, 0.5 * skin);
   std::vector<SpringRecord> hist;
   if (state_tangential_) hist = collect_history(*this);

@@ -41,10 +41,16 @@ struct Scene {
   double dt = 0.0;          // s
   double local_damping = 0.0;
   double skin = 0.0;        // m, pair-list skin
-  // Adaptive skin (skin_max > skin_min > 0): each rebuild widens the skin by 1.25 when the
-  // list lasted fewer than 100 steps and narrows it when it lasted over 1000, within
-  // [skin_min, skin_max]. Depends on step counts only, so runs stay deterministic.
+  // Adaptive skin (skin_max > skin_min > 0): each rebuild widens the skin by kSkinStep when
+  // the list lasted fewer than kSkinShortSteps steps and narrows it when it lasted over
+  // kSkinLongSteps, within [skin_min, skin_max]. Depends on step counts only, so runs stay
+  // deterministic.
   double skin_min = 0.0, skin_max = 0.0;  // m
+  // A quarter per rebuild: the skin follows a stage's speed within a few rebuilds.
+  static constexpr double kSkinStep = 1.25;
+  // The list lasts 100 to 1000 steps; 300 / 3000 rebuild less but move the store's reorders,
+  // and so the sample (docs/performance.md, "Tuned constants").
+  static constexpr std::int64_t kSkinShortSteps = 100, kSkinLongSteps = 1000;
   GridOptions grid;
   bool simd = true;        // SIMD pair kernel where built (bit-identical to the scalar one)
   std::string simd_isa;    // "sse2" | "avx2" | "avx512f"; empty: the best this CPU has
@@ -54,12 +60,15 @@ struct Scene {
   // Verlet list (skin) within r_i + r_j + near_skin, refreshed from it without a grid search
   // when a particle has moved near_skin / 2. A packing holds few contacts per listed pair
   // (rattling fines, skin pairs), so the kernels skip most of the list. The near skin adapts
-  // like the skin (x 1.25 when a near list lasted under 25 steps, / 1.25 over 250) within
-  // [near_min, near_max] and at most skin / 2; a near list that lasts 500 steps is refreshed
+  // like the skin (x kSkinStep when a near list lasted under kNearShortSteps, / kSkinStep over
+  // kNearLongSteps) within [near_min, near_max] and at most skin / 2; a near list that lasts
+  // 2 x kNearLongSteps is refreshed
   // anyway, so that the near skin shrinks in a quasi-static stage. 0: `list` is the Verlet
   // list itself. Forces are bitwise the same either way: a dropped pair is one that exerts none.
   double near_skin = 0.0;                 // m
   double near_min = 0.0, near_max = 0.0;  // m
+  // 10 / 100 gained nothing on default.toml (docs/performance.md, "Tuned constants").
+  static constexpr std::int64_t kNearShortSteps = 25;
   static constexpr std::int64_t kNearLongSteps = 250;  // a near list this old shrinks the skin
   std::int64_t near_refreshes = 0;
 

@@ -7,6 +7,14 @@
 
 namespace tamp {
 
+namespace {
+// The automatic skins, in smallest radii (SceneSpec::skin, near_factor): a thin skin to start
+// and in quasi-static stages, up to 8 x as wide so that FIRE's fast rattlers do not force a
+// rebuild every few dozen steps; the near skin down to a tenth of the thinnest skin.
+constexpr double kAutoSkinMin = 0.2, kAutoSkinMax = 1.6;
+constexpr double kAutoNearMin = 0.02, kAutoNearMax = 0.8;
+}  // namespace
+
 void set_material(SceneSpec& spec, const MaterialConfig& m) {
   spec.density = m.density;
   spec.material.shear_modulus = m.shear_modulus;
@@ -29,10 +37,11 @@ Scene build_scene(const SphereArrays& sp, const SceneSpec& spec) {
   }
   const bool automatic = spec.skin <= 0.0;
   const double rmin = r.empty() ? 0.0 : *std::min_element(r.begin(), r.end());
-  s.skin = automatic ? 0.2 * rmin : spec.skin;
-  if (automatic) s.skin_min = 0.2 * rmin, s.skin_max = 1.6 * rmin;
+  s.skin = automatic ? kAutoSkinMin * rmin : spec.skin;
+  if (automatic) s.skin_min = kAutoSkinMin * rmin, s.skin_max = kAutoSkinMax * rmin;
   s.near_skin = spec.near_factor * s.skin;
-  if (automatic && spec.near_factor > 0.0) s.near_min = 0.02 * rmin, s.near_max = 0.8 * rmin;
+  if (automatic && spec.near_factor > 0.0)
+    s.near_min = kAutoNearMin * rmin, s.near_max = kAutoNearMax * rmin;
   const std::array<double, 3>& box = spec.box;
   if (spec.boundary == Boundary::PeriodicCell) {
     // The cell [0, box) replaces the walls. Compression shrinks it, at most to the densest

@@ -10,11 +10,11 @@
 
 namespace tamp {
 
-StageTiming compress_isotropic(Scene& s, const PrepareSettings& p, History& h, Progress& pr) {
+StageTiming compress_isotropic(Scene& s, const PrepareConfig& p, History& h, Progress& pr) {
   return run_alone(CompressStage(p), s, h, pr);
 }
 
-CompressStage::CompressStage(const PrepareSettings& p)
+CompressStage::CompressStage(const PrepareConfig& p)
     : Stage(StageKind::Compress, "compress"),
       p_(p),
       watch_(5 * p.check_interval, 10.0 * p.stress_tolerance) {
@@ -51,7 +51,7 @@ bool CompressStage::step(Scene& s, History& h, Progress& pr) {
   watch_.step(servo_commands(s, servo_.active));
   s.step();
   ++timing.steps;
-  if ((k + 1) % p_.history_interval == 0) h.record(s, StageKind::Compress, 0.0);
+  if (h.due(k + 1)) h.record(s, StageKind::Compress, 0.0);
   if ((k + 1) % p_.check_interval == 0) {
     stability_guard(s);
     const double ub = unbalanced_ratio(s);

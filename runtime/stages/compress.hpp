@@ -3,7 +3,7 @@
 #pragma once
 #include "runtime/stages/servo.hpp"
 #include "runtime/stages/servo_watch.hpp"
-#include "runtime/stages/settings.hpp"
+#include "runtime/io/config.hpp"
 #include "runtime/stages/stage.hpp"
 
 namespace tamp {
@@ -11,13 +11,13 @@ namespace tamp {
 // Servo-controlled isotropic compression until both equilibrium criteria hold.
 class CompressStage : public Stage {
  public:
-  explicit CompressStage(const PrepareSettings& p);
+  explicit CompressStage(const PrepareConfig& p);
   void begin(Scene& s) override;
   bool step(Scene& s, History& h, Progress& pr) override;
   void io(StateIO& a) override;
  private:
   void set_speed_cap(const Scene& s);
-  PrepareSettings p_;
+  PrepareConfig p_;
   Servo servo_;
   CellServo cell_servo_;  // instead of servo_ for a periodic cell
   double rmin_ = 0.0;  // m, smallest radius (automatic wall-speed cap)
@@ -25,6 +25,6 @@ class CompressStage : public Stage {
 };
 
 // CompressStage from its start to its end; throws std::runtime_error on time-out.
-StageTiming compress_isotropic(Scene& s, const PrepareSettings& p, History& h, Progress& pr);
+StageTiming compress_isotropic(Scene& s, const PrepareConfig& p, History& h, Progress& pr);
 
 }  // namespace tamp

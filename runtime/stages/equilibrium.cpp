@@ -22,7 +22,7 @@ double max_stress_error(const Scene& s, double target, const std::array<bool, 6>
   return e;
 }
 
-bool criteria_hold_now(Scene& s, const PrepareSettings& p, const std::array<bool, 6>& which) {
+bool criteria_hold_now(Scene& s, const PrepareConfig& p, const std::array<bool, 6>& which) {
   s.update_lists();
   s.compute_forces();
   return unbalanced_ratio(s) < p.unbalanced_ratio &&

@@ -4,7 +4,7 @@
 #include <array>
 
 #include "runtime/scene/scene.hpp"
-#include "runtime/stages/settings.hpp"
+#include "runtime/io/config.hpp"
 
 namespace tamp {
 
@@ -14,7 +14,7 @@ double max_stress_error(const Scene& s, double target, const std::array<bool, 6>
 // Whether both equilibrium criteria hold at the current positions. A stage's convergence test
 // reads the forces its last step computed before moving the particles (and the walls or the
 // cell), so a pass is confirmed at fresh forces before the stage reports equilibrium.
-bool criteria_hold_now(Scene& s, const PrepareSettings& p, const std::array<bool, 6>& which);
+bool criteria_hold_now(Scene& s, const PrepareConfig& p, const std::array<bool, 6>& which);
 // Progress towards the unbalanced-ratio criterion on a log scale.
 double convergence_fraction(double ub, double target);
 

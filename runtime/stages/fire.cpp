@@ -13,7 +13,7 @@
 
 namespace tamp {
 
-StageTiming compress_fire(Scene& s, const PrepareSettings& p, History& h, Progress& pr) {
+StageTiming compress_fire(Scene& s, const PrepareConfig& p, History& h, Progress& pr) {
   return run_alone(FireStage(p), s, h, pr);
 }
 
@@ -152,7 +152,7 @@ bool FireStage::step(Scene& s, History& h, Progress& pr) {
   near_step_ = s.step_count;
   s.time += dt_;
   ++timing.steps;
-  if ((k + 1) % p_.history_interval == 0) h.record(s, StageKind::Compress, 0.0);
+  if (h.due(k + 1)) h.record(s, StageKind::Compress, 0.0);
   if ((k + 1) % p_.check_interval == 0 && converged(s, pr)) return true;
   if (timing.steps < p_.max_steps) return false;
   std::ostringstream msg;
@@ -166,7 +166,7 @@ bool FireStage::converged(Scene& s, Progress& pr) {
   const double ub = unbalanced_ratio(s);
   // In the basin of its minimum the packing's end state no longer depends on the masses,
   // only the path to it: from here each sphere gets the mass its stiffness calls for.
-  const double below = p_.stiffness_masses_below;
+  const double below = p_.masses == "stiffness" ? p_.stiffness_masses_below : 0.0;
   if (below > 0.0 && !s.stiffness_masses && ub < below) set_inertia(s, 1.0, true);
   const double se = max_stress_error(s, p_.confining_stress, {true, true, true, true, true, true});
   pr.update("fire", s.step_count, ub, se, convergence_fraction(ub, p_.unbalanced_ratio));

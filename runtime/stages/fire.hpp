@@ -3,7 +3,7 @@
 #include <array>
 #include <cstdint>
 
-#include "runtime/stages/settings.hpp"
+#include "runtime/io/config.hpp"
 #include "runtime/stages/stage.hpp"
 
 namespace tamp {
@@ -17,13 +17,13 @@ namespace tamp {
 // of opposite walls of mass M / 6. Reaches the same two equilibrium criteria.
 class FireStage : public Stage {
  public:
-  explicit FireStage(const PrepareSettings& p) : Stage(StageKind::Compress, "compress"), p_(p) {}
+  explicit FireStage(const PrepareConfig& p) : Stage(StageKind::Compress, "compress"), p_(p) {}
   void begin(Scene& s) override;
   bool step(Scene& s, History& h, Progress& pr) override;
   void io(StateIO& a) override;
  private:
   bool converged(Scene& s, Progress& pr);  // the check every check_interval steps
-  PrepareSettings p_;
+  PrepareConfig p_;
   double alpha_ = 0.0;       // velocity mixing
   long n_pos_ = 0;           // steps since the power last turned negative
   double dt_max_ = 0.0, dt_ = 0.0;  // s
@@ -36,6 +36,6 @@ class FireStage : public Stage {
 };
 
 // FireStage from its start to its end; throws std::runtime_error on time-out.
-StageTiming compress_fire(Scene& s, const PrepareSettings& p, History& h, Progress& pr);
+StageTiming compress_fire(Scene& s, const PrepareConfig& p, History& h, Progress& pr);
 
 }  // namespace tamp

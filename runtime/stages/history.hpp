@@ -3,6 +3,7 @@
 #include <string>
 #include <vector>
 
+#include "runtime/io/config.hpp"
 #include "runtime/scene/scene.hpp"
 
 namespace tamp {
@@ -19,6 +20,9 @@ struct History {
                                  "wall_yhi",       "wall_zlo",      "wall_zhi",
                                  "gamma"};
   std::vector<std::vector<double>> columns = std::vector<std::vector<double>>(16);
+  long interval = OutputConfig{}.history_interval;  // steps between rows (output.history_interval)
+  // Whether a stage records a row after its step number `steps` (counted from its start).
+  bool due(long steps) const { return steps % interval == 0; }
   void record(const Scene& s, StageKind stage, double gamma);
 };
 

@@ -9,8 +9,8 @@
 
 namespace tamp {
 
-ProbeResult triaxial_probe(Scene& s, const ProbeSettings& p, History& h, Progress& pr) {
-  ProbeStage stage(p);
+ProbeResult triaxial_probe(Scene& s, const Config& c, History& h, Progress& pr) {
+  ProbeStage stage(c);
   run_stage(stage, s, h, pr);
   ProbeResult r = stage.result();
   r.timing = stage.timing;  // with the wall time up to the stage's very end
@@ -34,30 +34,34 @@ void report_probe(const ProbeResult& pr, nlohmann::json& j) {
 
 void ProbeStage::report(nlohmann::json& summary) const { report_probe(res_, summary); }
 
-ProbeStage::ProbeStage(const ProbeSettings& p) : Stage(StageKind::Probe, "probe"), p_(p) {
+ProbeStage::ProbeStage(const Config& c)
+    : Stage(StageKind::Probe, "probe"),
+      p_(c.probe),
+      prepare_(c.prepare),
+      friction_(c.material.friction) {
   servo_.active = {true, true, true, true, false, false};
   cell_servo_.active = {true, true, false};
-  servo_.target = cell_servo_.target = p.confining_stress;
-  servo_.gain = cell_servo_.gain = p.servo_gain;
+  servo_.target = cell_servo_.target = prepare_.confining_stress;
+  servo_.gain = cell_servo_.gain = prepare_.servo_gain;
 }
 
 void ProbeStage::begin(Scene& s) {
-  s.material.friction = p_.friction;
+  s.material.friction = friction_;
   // Sliding at zero friction caps every tangential spring at zero: without a tangential dashpot
   // that is the frictionless model, which needs no springs, torques or rotations.
   const bool frictionless =
-      p_.sliding && p_.friction == 0.0 && s.material.tangential_damping == 0.0;
+      p_.sliding && friction_ == 0.0 && s.material.tangential_damping == 0.0;
   s.set_model(frictionless ? ContactModel::Frictionless
               : p_.sliding ? ContactModel::MindlinSliding
                            : ContactModel::MindlinNoSlip);
-  s.local_damping = p_.local_damping;
+  s.local_damping = prepare_.local_damping;
   s.compute_forces();
   const bool cell = s.periodic_cell();
   L0_ = s.box_lengths();
   const auto sig0 = wall_stresses(s);
   lw0_zz_ = love_weber_stress(s, true)[2][2];
   s1_0_ = cell ? lw0_zz_ : 0.5 * (sig0[4] + sig0[5]);
-  // Automatic rate: the probe lasts `transit_times` elastic-wave transits of the sample,
+  // Automatic rate: the probe lasts kProbeTransitTimes elastic-wave transits of the sample,
   // with the wave speed from a Voigt estimate C11 = (1/V) sum kn l^2 / 5.
   double rate = std::copysign(p_.strain_rate, p_.shear_strain);  // negative: extension
   {
@@ -77,7 +81,7 @@ void ProbeStage::begin(Scene& s) {
     const double c11 = sum / V / 5.0, rho_bulk = s.density * solid / V;
     const double c = std::sqrt(std::max(c11, 1.0) / rho_bulk);
     const double lmax = std::max({L0_[0], L0_[1], L0_[2]});
-    if (p_.strain_rate <= 0.0) rate = p_.shear_strain / (p_.transit_times * lmax / c);
+    if (p_.strain_rate <= 0.0) rate = p_.shear_strain / (kProbeTransitTimes * lmax / c);
     res_.transit_times = std::fabs(p_.shear_strain / rate) / (lmax / c);
   }
   res_.strain_rate = rate;
@@ -114,7 +118,7 @@ bool ProbeStage::step(Scene& s, History& h, Progress& pr) {
     pr.update("probe", s.step_count, ub, res_.gamma, res_.gamma / p_.shear_strain);
   }
   if ((k + 1) % 500 == 0) stability_guard(s);
-  if ((k + 1) % p_.history_interval == 0 || finished) h.record(s, StageKind::Probe, res_.gamma);
+  if (h.due(k + 1) || finished) h.record(s, StageKind::Probe, res_.gamma);
   if (finished) {
     finish(s);
     return true;

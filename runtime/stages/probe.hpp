@@ -5,10 +5,14 @@
 #include <nlohmann/json.hpp>
 
 #include "runtime/stages/servo.hpp"
-#include "runtime/stages/settings.hpp"
+#include "runtime/io/config.hpp"
 #include "runtime/stages/stage.hpp"
 
 namespace tamp {
+
+// The probe's duration at the automatic strain rate, in elastic-wave transits of the sample:
+// the quasi-static flag asks for 20 (ProbeStage::finish), and the wave speed is an estimate.
+inline constexpr double kProbeTransitTimes = 50.0;
 
 struct ProbeResult {
   double G0 = 0.0;          // Pa, d_sigma1 / (2 gamma), wall stresses (periodic cell: contact)
@@ -17,7 +21,7 @@ struct ProbeResult {
   double strain_rate = 0.0;          // 1/s, axial
   double max_kinetic_ratio = 0.0;    // max kinetic / elastic energy during the probe
   double max_unbalanced_ratio = 0.0;
-  // Probe duration in elastic-wave transits of the sample (automatic rate: transit_times);
+  // Probe duration in elastic-wave transits of the sample (automatic rate: kProbeTransitTimes);
   // NaN for the static linear probe.
   double transit_times = std::numeric_limits<double>::quiet_NaN();
   bool quasi_static = true;
@@ -32,7 +36,9 @@ struct ProbeResult {
 // stress measure the quasi-static flag rests on the kinetic energy alone.
 class ProbeStage : public Stage {
  public:
-  explicit ProbeStage(const ProbeSettings& p);
+  // Reads the probe, the confining stress, servo gain and local damping of the preparation,
+  // and the material's friction.
+  explicit ProbeStage(const Config& c);
   void begin(Scene& s) override;
   bool step(Scene& s, History& h, Progress& pr) override;
   void io(StateIO& a) override;
@@ -40,7 +46,9 @@ class ProbeStage : public Stage {
   void report(nlohmann::json& summary) const override;
  private:
   void finish(Scene& s);
-  ProbeSettings p_;
+  ProbeConfig p_;
+  PrepareConfig prepare_;
+  double friction_;
   ProbeResult res_;
   Servo servo_;
   CellServo cell_servo_;  // instead of servo_ for a periodic cell
@@ -51,7 +59,7 @@ class ProbeStage : public Stage {
   double e_el0_ = 0.0;          // J, elastic energy at the start
 };
 // ProbeStage from its start to its end; throws std::runtime_error on time-out.
-ProbeResult triaxial_probe(Scene& s, const ProbeSettings& p, History& h, Progress& pr);
+ProbeResult triaxial_probe(Scene& s, const Config& c, History& h, Progress& pr);
 
 // The probe's summary fields (G0, gamma, d_sigma1, ..., docs/manual.md "Summary fields").
 void report_probe(const ProbeResult& r, nlohmann::json& summary);

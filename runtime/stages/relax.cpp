@@ -4,7 +4,7 @@
 
 namespace tamp {
 
-StageTiming relax_overlaps(Scene& s, const PrepareSettings& p, History& h, Progress& pr) {
+StageTiming relax_overlaps(Scene& s, const PrepareConfig& p, History& h, Progress& pr) {
   return run_alone(RelaxStage(p), s, h, pr);
 }
 
@@ -28,7 +28,7 @@ bool RelaxStage::step(Scene& s, History& h, Progress& pr) {
     pr.update("relax", s.step_count, unbalanced_ratio(s), 0.0,
               static_cast<double>(k + 1) / p_.relax_steps);
   }
-  if ((k + 1) % p_.history_interval == 0) h.record(s, StageKind::Relax, 0.0);
+  if (h.due(k + 1)) h.record(s, StageKind::Relax, 0.0);
   ++timing.steps;
   return timing.steps >= p_.relax_steps;
 }

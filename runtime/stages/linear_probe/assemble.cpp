@@ -61,10 +61,10 @@ void assemble_walls(const ProbeInput& in, const std::vector<std::int32_t>& idx, 
 // V = Lx Ly Lz, with d2V / dw_a dw_b = s_a s_b L_c for walls of different axes a, b, c.
 // Cell: V = V0 (1 + e_x)(1 + e_y)(1 + e_z), d2V / de_a de_b = V0 for a != b.
 void assemble_load_potential(const ProbeInput& in, bool cell, Assembly& A) {
-  const ProbeSettings& p = in.p;
+  const double sigma0 = in.c.prepare.confining_stress;
   const auto& L = in.L;
   if (cell) {
-    const double h = p.confining_stress * L[0] * L[1] * L[2];
+    const double h = sigma0 * L[0] * L[1] * L[2];
     A.trip.emplace_back(static_cast<int>(A.np), static_cast<int>(A.np) + 1, h);
     A.trip.emplace_back(static_cast<int>(A.np) + 1, static_cast<int>(A.np), h);
     A.f[A.np] -= h * A.ez;
@@ -73,7 +73,7 @@ void assemble_load_potential(const ProbeInput& in, bool cell, Assembly& A) {
   for (int a = 0; a < 4 && !cell; ++a)
     for (int b = 0; b < 6; ++b) {
       if (a / 2 == b / 2) continue;
-      const double h = p.confining_stress * outward(a) * outward(b) * L[3 - a / 2 - b / 2];
+      const double h = sigma0 * outward(a) * outward(b) * L[3 - a / 2 - b / 2];
       if (b < 4) A.trip.emplace_back(static_cast<int>(A.np) + a, static_cast<int>(A.np) + b, h);
       else A.f[A.np + a] -= h * A.dw[b];
     }
@@ -81,7 +81,7 @@ void assemble_load_potential(const ProbeInput& in, bool cell, Assembly& A) {
 }  // namespace
 
 Assembly assemble(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::int64_t kept) {
-  const ProbeSettings& p = in.p;
+  const double strain = in.c.probe.shear_strain;
   const auto& L = in.L;
   const bool cell = in.s.periodic_cell();
   Assembly A;
@@ -89,9 +89,9 @@ Assembly assemble(const ProbeInput& in, const std::vector<std::int32_t>& idx, st
   A.nfull = A.np + (cell ? 2 : 4);
   // Axial walls prescribed: the lower moves up, the upper down, d_eps1 = shear_strain; the
   // cell's edge strain e_z likewise.
-  A.dw[4] = 0.5 * p.shear_strain * L[2];
-  A.dw[5] = -0.5 * p.shear_strain * L[2];
-  A.ez = -p.shear_strain;
+  A.dw[4] = 0.5 * strain * L[2];
+  A.dw[5] = -0.5 * strain * L[2];
+  A.ez = -strain;
   A.trip.reserve(in.pairs.size() * (cell ? 196 : 144) + in.walls.size() * 4 + 16);
   A.f = Vec::Zero(A.nfull);
   assemble_pairs(in, idx, cell, A);
@@ -102,7 +102,7 @@ Assembly assemble(const ProbeInput& in, const std::vector<std::int32_t>& idx, st
   // increment ds on the x or the y walls (cell: edges) with the axial walls (e_z) fixed. Its
   // work ds A_x dL_x gives the x walls the generalised force -ds s_w A_x; the cell's edge
   // strain e_x the force -ds V.
-  A.ds = p.confining_stress * p.shear_strain;
+  A.ds = in.c.prepare.confining_stress * strain;
   const double ds = A.ds;
   A.f_lateral = {Vec::Zero(A.nfull), Vec::Zero(A.nfull)};
   for (int a = 0; a < 2; ++a) {

@@ -39,7 +39,7 @@ Solution solve(const ProbeInput& in, const std::vector<std::int32_t>& idx, std::
   require_converged(in, sys, idx, a.np, r, sol.residual, sol.iterations);
   const ResponseMeasure measure(in, a, sys, idx);
   const Response ax = measure(y, a.dw, a.ez);
-  sol.probe = probe_result(ax, in.p.shear_strain);
+  sol.probe = probe_result(ax, in.c.probe.shear_strain);
   sol.stiffness = drained_stiffness(ax, a, solver, measure, in.o.tolerance);
   return sol;
 }
@@ -158,7 +158,7 @@ Solution solve_stable(const ProbeInput& in, Graph& g, LinearProbeResult& res) {
 }  // namespace
 }  // namespace linear
 
-LinearProbeResult linear_probe(Scene& s, const ProbeSettings& p, const LinearProbeOptions& o) {
+LinearProbeResult linear_probe(Scene& s, const Config& c, const LinearProbeOptions& o) {
   using namespace linear;
   const auto t0 = std::chrono::steady_clock::now();
   const bool cell = s.periodic_cell();
@@ -168,10 +168,10 @@ LinearProbeResult linear_probe(Scene& s, const ProbeSettings& p, const LinearPro
                              "(sample.boundary)");
   s.update_lists();
   s.compute_forces();  // fresh overlaps and wall gaps at the prepared positions
-  ProbeInput in{s, p, o, {}, {}, s.box_lengths()};
+  ProbeInput in{s, c, o, {}, {}, s.box_lengths()};
   // Sliding with zero friction is a frictionless probe; with mu > 0 no contact slides at first
   // order (|Ft| = O(strain) < mu Fn), so the elastic limit is the no-slip model.
-  gather_contacts(s, !(p.sliding && p.friction == 0.0), in.pairs, in.walls);
+  gather_contacts(s, !(c.probe.sliding && c.material.friction == 0.0), in.pairs, in.walls);
   Graph graph(in);
   LinearProbeResult res;
   res.solver = o.solver;
@@ -197,7 +197,7 @@ LinearProbeResult linear_probe(Scene& s, const ProbeSettings& p, const LinearPro
 
 bool LinearProbeStage::step(Scene& s, History&, Progress& pr) {
   pr.update("probe", s.step_count, 0.0, 0.0, 0.0);
-  res_ = linear_probe(s, p_, o_);
+  res_ = linear_probe(s, c_, o_);
   return true;
 }
 

@@ -108,22 +108,22 @@ struct LinearProbeResult {
 // residual that does not converge) or not a stable equilibrium under the probe's load (an
 // unstable particle that holds load, or negative pivots whose removal changes G0). The CG
 // solvers do not see the inertia: only LDLT (the default) checks collective stability.
-LinearProbeResult linear_probe(Scene& s, const ProbeSettings& p,
+LinearProbeResult linear_probe(Scene& s, const Config& c,
                                const LinearProbeOptions& o = {});
 
 // The linear probe as the probe stage of `tamp run`: one step, the solve (nothing to resume
 // inside it; a checkpoint before it redoes it).
 class LinearProbeStage : public Stage {
  public:
-  explicit LinearProbeStage(const ProbeSettings& p, const LinearProbeOptions& o = {})
-      : Stage(StageKind::Probe, "probe"), p_(p), o_(o) {}
+  explicit LinearProbeStage(const Config& c, const LinearProbeOptions& o = {})
+      : Stage(StageKind::Probe, "probe"), c_(c), o_(o) {}
   void begin(Scene&) override {}
   bool step(Scene& s, History& h, Progress& pr) override;
   void io(StateIO&) override {}
   const LinearProbeResult& result() const { return res_; }  // complete once step() returned
   void report(nlohmann::json& summary) const override;  // the probe's fields and linear_*
  private:
-  ProbeSettings p_;
+  Config c_;  // the sections triaxial_probe() reads
   LinearProbeOptions o_;
   LinearProbeResult res_;
 };

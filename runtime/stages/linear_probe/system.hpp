@@ -50,7 +50,7 @@ std::string fmt(double v);
 // What one solve needs that does not depend on which particles are kept.
 struct ProbeInput {
   const Scene& s;
-  const ProbeSettings& p;
+  const Config& c;  // probe.shear_strain, prepare.confining_stress
   const LinearProbeOptions& o;
   std::vector<PairContact> pairs;
   std::vector<WallContact> walls;
