@@ -43,6 +43,55 @@ inline void random_spheres(Scene& s, double L, double rmin, double size_ratio, s
   }
 }
 
+// A compressed random cluster in a periodic box: 125 spheres on a jittered lattice with
+// overlaps of ~1 % of the radius and random velocities.
+inline Scene cluster(ContactModel m, bool periodic_cluster_in_middle = false) {
+  const int k = 5;
+  const double r0 = 1e-3, a = 1.97 * r0;  // lattice spacing: overlapping neighbours
+  const double L = periodic_cluster_in_middle ? 30 * r0 : k * a;
+  Scene s = empty_scene(k * k * k, true, L);
+  std::mt19937_64 g(7);
+  auto u = [&] { return (g() >> 11) * (1.0 / 9007199254740992.0) - 0.5; };
+  const double off = periodic_cluster_in_middle ? 0.5 * L - 0.5 * k * a : 0.0;
+  int n = 0;
+  for (int ix = 0; ix < k; ++ix)
+    for (int iy = 0; iy < k; ++iy)
+      for (int iz = 0; iz < k; ++iz, ++n) {
+        s.ps.set_sphere(n, r0 * (1 + 0.05 * u()), s.density);
+        s.ps.x[n] = off + (ix + 0.5) * a + 0.02 * r0 * u();
+        s.ps.y[n] = off + (iy + 0.5) * a + 0.02 * r0 * u();
+        s.ps.z[n] = off + (iz + 0.5) * a + 0.02 * r0 * u();
+        s.ps.vx[n] = 0.05 * u();
+        s.ps.vy[n] = 0.05 * u();
+        s.ps.vz[n] = 0.05 * u();
+        if (m != ContactModel::Frictionless) {
+          s.ps.wx[n] = 50 * u();
+          s.ps.wy[n] = 50 * u();
+          s.ps.wz[n] = 50 * u();
+        }
+      }
+  s.skin = 0.2 * r0;
+  s.set_model(m);
+  s.rebuild();
+  s.compute_forces();
+  return s;
+}
+
+// 600 random overlapping spheres of size ratio 9 (random_spheres) in a periodic box or between
+// walls.
+inline Scene random_mixture(bool periodic, std::uint64_t seed, ContactModel m) {
+  const double L = 0.02;
+  Scene s = empty_scene(600, periodic, L);
+  random_spheres(s, L, 0.25e-3, 9.0, seed, periodic ? 0.0 : 1e-3);
+  if (!periodic) {
+    s.has_walls = true;
+    s.walls.position = {0, L, 0, L, 0, L};
+  }
+  s.skin = 0.1e-3;
+  s.set_model(m);
+  return s;
+}
+
 // A generated mixture between six walls at its box (or in a periodic cell of that box), the
 // scene `tamp run` builds (runtime/scene/scene_builder.hpp: paper material, frictionless, the
 // automatic adaptive skin and near list), ready for relax_overlaps and compression.
