@@ -1,4 +1,4 @@
-// Linear-response probe (runtime/linear_probe.hpp): which Eigen solver is faster at the default
+// Linear-response probe (runtime/stages/linear_probe/linear_probe.hpp): which Eigen solver is faster at the default
 // scene size, and the amplitude study of docs/methods.md (the dynamic probe at +-1e-7..1e-4
 // against the linear G0 of the same prepared mixture). Samples are prepared once per process
 // (FIRE, as `tamp run`; the 8000-sphere ones take minutes). Run:
@@ -8,8 +8,10 @@
 
 #include <cmath>
 
-#include "runtime/linear_probe.hpp"
-#include "runtime/protocol.hpp"
+#include "runtime/stages/fire.hpp"
+#include "runtime/stages/linear_probe/linear_probe.hpp"
+#include "runtime/stages/probe.hpp"
+#include "runtime/stages/relax.hpp"
 #include "tests/test_util.hpp"
 
 using namespace tamp;
@@ -26,7 +28,7 @@ Scene prepared(long n, double psr, double fc, std::uint64_t seed, long relax_ste
   Scene s = test::walled_mixture(spec);
   History h;
   Progress pr(false);
-  PrepareSettings p;
+  PrepareConfig p;
   p.relax_steps = relax_steps;
   p.unbalanced_ratio = unbalanced_ratio;
   p.stress_tolerance = stress_tolerance;
@@ -57,9 +59,9 @@ const Scene& study_scene(int tight) {
   return s;
 }
 
-ProbeSettings probe(double strain) {
-  ProbeSettings q;
-  q.shear_strain = strain;
+Config probe(double strain) {
+  Config q;
+  q.probe.shear_strain = strain;
   return q;
 }
 

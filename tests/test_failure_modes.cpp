@@ -16,10 +16,14 @@
 #include <vector>
 
 #include "cli_util.hpp"
-#include "runtime/config.hpp"
-#include "runtime/linear_probe.hpp"
-#include "runtime/protocol.hpp"
-#include "runtime/run.hpp"
+#include "runtime/io/config.hpp"
+#include "runtime/run/run.hpp"
+#include "runtime/stages/fire.hpp"
+#include "runtime/stages/linear_probe/linear_probe.hpp"
+#include "runtime/stages/probe.hpp"
+#include "runtime/stages/relax.hpp"
+#include "runtime/stages/servo.hpp"
+#include "runtime/stages/time_step.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -135,12 +139,12 @@ TEST(FailureModes, FireTooLargeStepIsCappedAtTheCriticalStep) {
   Scene s = test::walled_mixture(test::tiny_mixture());
   History h;
   Progress pr(false);
-  PrepareSettings p;
+  PrepareConfig p;
   p.relax_steps = 1000;
   p.unbalanced_ratio = 1e-4;
   relax_overlaps(s, p, h, pr);
   p.time_step_safety = 2.0;
-  p.history_interval = 1;  // every step's dt
+  h.interval = 1;  // every step's dt
   const std::size_t first = h.columns[0].size();
   compress_fire(s, p, h, pr);
   // FIRE's cap is min(critical, reference step), so never above the reference step.
@@ -157,10 +161,11 @@ TEST(FailureModes, FireTooLargeStepIsCappedAtTheCriticalStep) {
 // FIRE's velocity mixing hands each sphere a share of the whole sample's speed, so in a large
 // sample a light fine in free flight can cross a tenth of the smallest radius in one step: the
 // paper's PSR 7.5 FC 10 % mixture at 16 000 spheres was stopped as a "velocity blow-up" at step
-// 21 700, 1 700 steps into FIRE, though the integration is stable (run on without the guard, it
-// meets the paper's criteria: G0 163 MPa). FIRE caps each sphere's step there, and 3 300 FIRE
-// steps past that point the run stops only for the test's own step limit.
-TEST(FailureModes, FireCapsTheStepOfASphereInFreeFlight) {
+// 21 700, 1 700 steps into FIRE, though FIRE's step stays below the critical one and, run on,
+// the sample meets the paper's criteria (G0 163 MPa). FIRE's stability check looks for a
+// non-finite state only, and 3 300 FIRE steps past that point the run stops only for the test's
+// own step limit.
+TEST(FailureModes, FireToleratesFastSpheresInFreeFlight) {
   const fs::path out = scratch() / "free_flight.h5";
   const auto r = run_tamp("run " + std::string(TAMP_SOURCE_DIR) + "/configs/paper/base.toml" +
                           " --threads 1 -o " + out.string() +
@@ -268,8 +273,8 @@ TEST(FailureModes, LinearProbeRemovesFloatersAndRattlers) {
   for (int k = 0; k < 3; ++k)
     triangle.push_back({v[0] + c * std::cos(2 * M_PI * k / 3), v[1] + c * std::sin(2 * M_PI * k / 3),
                         v[2], rho});
-  ProbeSettings q;
-  q.shear_strain = 1e-6;
+  Config q;
+  q.probe.shear_strain = 1e-6;
   Scene plain = copy_with(s, all_of(s), {}), floating = copy_with(s, all_of(s), triangle);
   const LinearProbeResult a = linear_probe(plain, q), b = linear_probe(floating, q);
   ASSERT_TRUE(std::isfinite(b.probe.G0));
@@ -350,8 +355,8 @@ TEST(FailureModes, FloatPositionsAtTheProbeStrainQuantified) {
   // Worse in a time loop: the axial wall's move per step at the automatic probe rate is below
   // the spacing of floats at its position, so a float position update would round it away.
   Scene t = s;
-  ProbeSettings q;
-  q.shear_strain = gamma;
+  Config q;
+  q.probe.shear_strain = gamma;
   ProbeStage probe(q);
   probe.begin(t);
   const double per_step = std::fabs(t.walls.velocity[5]) * t.dt;

@@ -1,4 +1,4 @@
-// Resource limits (runtime/resources.hpp, docs/reliability.md "Resource limits"): the memory
+// Resource limits (runtime/run/resources.hpp, docs/reliability.md "Resource limits"): the memory
 // limit read from /proc/meminfo, cgroups and TAMP_MEMORY_LIMIT; the estimate of a run; and each
 // refusal provoked through `tamp run`: too many particles, a packing whose header promises too
 // many lines (refused before they are read), an absurd pair-list skin, a mixture the particle
@@ -15,9 +15,9 @@
 
 #include "cli_util.hpp"
 #include "kernels/pair_list.hpp"
-#include "runtime/linear_probe.hpp"
-#include "runtime/protocol.hpp"
-#include "runtime/resources.hpp"
+#include "runtime/run/resources.hpp"
+#include "runtime/stages/compress.hpp"
+#include "runtime/stages/linear_probe/linear_probe.hpp"
 #include "sc_lattice.hpp"
 
 namespace fs = std::filesystem;
@@ -201,12 +201,12 @@ TEST(MemoryRefusal, LinearProbeSolveAboveTheLimit) {
   Scene s = test::sc_crystal(4, 1e-3);
   History h;
   Progress pr(false);
-  PrepareSettings p;
+  PrepareConfig p;
   p.unbalanced_ratio = 1e-6;
   p.stress_tolerance = 1e-4;
   compress_isotropic(s, p, h, pr);
-  ProbeSettings q;
-  q.shear_strain = 1e-6;
+  Config q;
+  q.probe.shear_strain = 1e-6;
   LinearProbeOptions o;
   o.memory_limit = 1e5;  // bytes: below the 64 spheres' solve
   std::string e;

@@ -15,11 +15,14 @@
 #include <vector>
 
 #include "cli_util.hpp"
-#include "runtime/checkpoint.hpp"
-#include "runtime/config.hpp"
-#include "runtime/protocol.hpp"
-#include "runtime/result_io.hpp"
-#include "runtime/run.hpp"
+#include "runtime/io/checkpoint.hpp"
+#include "runtime/io/config.hpp"
+#include "runtime/io/result_io.hpp"
+#include "runtime/run/run.hpp"
+#include "runtime/stages/fire.hpp"
+#include "runtime/stages/probe.hpp"
+#include "runtime/stages/relax.hpp"
+#include "runtime/stages/time_step.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -54,7 +57,7 @@ Scene prepared_dense(int spheres = 100) {
   Scene s = test::walled_mixture(test::tiny_mixture(spheres, 0.55));
   History h;
   Progress pr(false);
-  PrepareSettings p;
+  PrepareConfig p;
   p.relax_steps = 400;
   p.unbalanced_ratio = 1e-3;
   p.stress_tolerance = 1e-2;
@@ -345,16 +348,16 @@ TEST(FrictionlessProbe, SlidingAtZeroFrictionSkipsTangentialState) {
   const Scene prepared = prepared_dense();
   History h;
   Progress pr(false);
-  ProbeSettings q;
-  q.sliding = true;
-  q.friction = 0.0;
+  Config q;
+  q.probe.sliding = true;
+  q.material.friction = 0.0;
   Scene skip = prepared;
   const ProbeResult a = triaxial_probe(skip, q, h, pr);
   EXPECT_EQ(skip.model, ContactModel::Frictionless);
   EXPECT_FALSE(skip.rotation);
   EXPECT_TRUE(skip.state.sx.empty());
 
-  q.friction = 1e-300;  // the sliding model, springs carried and capped at ~0
+  q.material.friction = 1e-300;  // the sliding model, springs carried and capped at ~0
   Scene full = prepared;
   const ProbeResult b = triaxial_probe(full, q, h, pr);
   EXPECT_EQ(full.model, ContactModel::MindlinSliding);

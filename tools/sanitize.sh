@@ -16,7 +16,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${TAMP_ASAN_BUILD:-build-asan}
-SKIP='CliRegression|ResumeInEachStage|CrashSafety.SigkillAtTwentyMoments|SweepRun\.|SweepFullDisk\.|Offload\.|AgreesWithDynamicProbeOnMixtureAtStrain1e6|GeneratedSamplesAgreeWithinSeedScatter|LammpsCheck\.|ProbeQuasiStaticFlagsKineticEnergyAndStressMeasuresApart|FireCapsTheStepOfASphereInFreeFlight'
+SKIP='CliRegression|ResumeInEachStage|CrashSafety.SigkillAtTwentyMoments|SweepRun\.|SweepFullDisk\.|Offload\.|AgreesWithDynamicProbeOnMixtureAtStrain1e6|GeneratedSamplesAgreeWithinSeedScatter|LammpsCheck\.|ProbeQuasiStaticFlagsKineticEnergyAndStressMeasuresApart|FireToleratesFastSpheresInFreeFlight'
 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DTAMP_SANITIZE=ON -DTAMP_BENCH=OFF >/dev/null
 cmake --build "$BUILD" -j"$(nproc)" --target tamp tamp_tests
