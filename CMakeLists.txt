@@ -174,6 +174,15 @@ if(TAMP_TESTS)
   add_test(NAME Layering.KernelsIncludeKernels
            COMMAND ${TAMP_LAYERING} compiles kernels/pair_forces.hpp ${TAMP_SYNTAX_CHECK}
            COMMAND_EXPAND_LISTS)
+  # A header-only kernel is compiled only where runtime includes it, with runtime's roots: each
+  # must also compile alone with the kernels' roots, or it could include runtime unseen.
+  file(GLOB TAMP_KERNEL_HEADERS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/kernels/*.hpp)
+  foreach(header ${TAMP_KERNEL_HEADERS})
+    get_filename_component(name ${header} NAME_WE)
+    add_test(NAME Layering.KernelHeaderAlone.${name}
+             COMMAND ${TAMP_LAYERING} compiles kernels/${name}.hpp ${TAMP_SYNTAX_CHECK}
+             COMMAND_EXPAND_LISTS)
+  endforeach()
   set(TAMP_RUNTIME_CHECK ${CMAKE_CXX_COMPILER} -std=c++20 -fopenmp
       "-I$<JOIN:$<TARGET_PROPERTY:tamp_runtime,INCLUDE_DIRECTORIES>,$<SEMICOLON>-I>"
       "-I$<JOIN:$<TARGET_PROPERTY:tamp_kernels,INTERFACE_INCLUDE_DIRECTORIES>,$<SEMICOLON>-I>")
