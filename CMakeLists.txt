@@ -51,12 +51,15 @@ if(TAMP_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
-# Git commit for result files.
-execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-                OUTPUT_VARIABLE TAMP_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT TAMP_GIT_COMMIT)
-  set(TAMP_GIT_COMMIT "unknown")
-endif()
+# Git commit for result files: generated/tamp_git_commit.hpp, refreshed at every build (not
+# only at configure time), so a binary never names an older commit than its sources.
+set(TAMP_GENERATED ${CMAKE_BINARY_DIR}/generated)
+add_custom_target(tamp_git_commit
+                  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${CMAKE_SOURCE_DIR}
+                          -DOUTPUT=${TAMP_GENERATED}/tamp_git_commit.hpp
+                          -P ${CMAKE_SOURCE_DIR}/cmake/git_commit.cmake
+                  BYPRODUCTS ${TAMP_GENERATED}/tamp_git_commit.hpp
+                  COMMENT "Reading the git commit")
 
 # kernels: pure loops over the structure of arrays.
 add_library(tamp_kernels STATIC kernels/pair_list.cpp)
@@ -99,8 +102,9 @@ target_include_directories(tamp_runtime PUBLIC ${TAMP_INCLUDE_ROOTS}/runtime)
 target_link_libraries(tamp_runtime PUBLIC tamp_kernels Eigen3::Eigen toml11::toml11
                       nlohmann_json::nlohmann_json ${HDF5_C_LIBRARIES})
 target_include_directories(tamp_runtime PUBLIC ${HDF5_C_INCLUDE_DIRS})
-target_compile_definitions(tamp_runtime PUBLIC TAMP_VERSION="${PROJECT_VERSION}"
-                           TAMP_GIT_COMMIT="${TAMP_GIT_COMMIT}")
+target_compile_definitions(tamp_runtime PUBLIC TAMP_VERSION="${PROJECT_VERSION}")
+target_include_directories(tamp_runtime PUBLIC ${TAMP_GENERATED})
+add_dependencies(tamp_runtime tamp_git_commit)
 if(TAMP_MPI)
   # Only `tamp sweep` under mpirun uses MPI (to hand out run indices); runs stay serial processes.
   find_package(MPI REQUIRED COMPONENTS CXX)
@@ -109,6 +113,7 @@ if(TAMP_MPI)
 endif()
 
 add_executable(tamp apps/tamp.cpp)
+add_dependencies(tamp tamp_git_commit)
 if(TAMP_SANITIZE)
   target_sources(tamp PRIVATE apps/sanitizer_defaults.cpp)
 endif()
@@ -150,7 +155,7 @@ if(TAMP_TESTS)
   target_compile_definitions(tamp_tests PRIVATE TAMP_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                              TAMP_BINARY="$<TARGET_FILE:tamp>"
                              TAMP_TOOLCHAIN="${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION}")
-  add_dependencies(tamp_tests tamp)
+  add_dependencies(tamp_tests tamp tamp_git_commit)
   # The offload build's executable for tests/test_offload.cpp (skipped when it is not there);
   # `tools/setup.sh --offload` (and so .ci/run) builds it at this default place.
   set(TAMP_OFFLOAD_BINARY "${CMAKE_SOURCE_DIR}/build-offload/tamp" CACHE FILEPATH

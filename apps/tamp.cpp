@@ -22,6 +22,7 @@
 #include "runtime/run/resources.hpp"
 #include "runtime/run/run.hpp"
 #include "runtime/sweep/sweep.hpp"
+#include "tamp_git_commit.hpp"
 
 namespace {
 

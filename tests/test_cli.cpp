@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "cli_util.hpp"
+#include "tamp_git_commit.hpp"
 
 namespace fs = std::filesystem;
 

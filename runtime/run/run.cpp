@@ -26,6 +26,7 @@
 #include "runtime/stages/probe.hpp"
 #include "runtime/stages/relax.hpp"
 #include "runtime/stages/time_step.hpp"
+#include "tamp_git_commit.hpp"
 
 namespace tamp {
 namespace {

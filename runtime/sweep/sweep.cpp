@@ -24,6 +24,7 @@
 #include "runtime/io/checkpoint.hpp"
 #include "runtime/io/result_io.hpp"
 #include "runtime/run/run.hpp"
+#include "tamp_git_commit.hpp"
 
 namespace tamp {
 namespace fs = std::filesystem;
