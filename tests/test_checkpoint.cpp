@@ -392,6 +392,38 @@ TEST(Resume, SecondSigintKillsAtOnceAndTheCheckpointStaysValid) {
   expect_second_signal_kills(SIGTERM);
 }
 
+// A step budget is no part of a run's identity: a run that stopped on prepare.max_steps keeps
+// its last checkpoint; resumed under the same budget it stops again, under a larger one it
+// goes on to the result of a run that had that budget from the start, bit for bit.
+TEST(Resume, StoppedOnItsStepBudgetResumesUnderALargerOne) {
+  const fs::path dir = fresh_dir("budget");
+  const fs::path config = write_config(dir, "fire");
+  const std::string ref_path = (dir / "ref.h5").string();
+  tamp::RunOptions plain;
+  plain.threads = 1;
+  tamp::run_protocol(tamp::load_config(config.string()), ref_path, plain);
+  const ResultData ref = tamp::read_result(ref_path);
+  const long budget = static_cast<long>(scalar(ref, "steps_compress")) / 2;
+  ASSERT_GT(budget, 2000);
+  std::string text = scene_toml("fire");
+  text.replace(text.find("[prepare]\n"), 10,
+               "[prepare]\nmax_steps = " + std::to_string(budget) + "\n");
+  text.replace(text.find("[output]\n"), 9, "[output]\ncheckpoint_steps = 1000\n");
+  const fs::path small = dir / "small.toml";
+  std::ofstream(small) << text;
+  const std::string out = (dir / "out.h5").string();
+  const std::string stop = "within prepare.max_steps = " + std::to_string(budget) + " steps";
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    EXPECT_EQ(tamp_cli(run_args(small, out, {"--resume"}), dir), 1) << attempt;
+    EXPECT_NE(slurp(dir / "stderr").find(stop), std::string::npos) << slurp(dir / "stderr");
+    ASSERT_TRUE(fs::exists(tamp::checkpoint_path(out))) << attempt;
+    EXPECT_FALSE(fs::exists(out)) << attempt;
+  }
+  ASSERT_EQ(tamp_cli(run_args(config, out, {"--resume"}), dir), 0) << slurp(dir / "stderr");
+  EXPECT_NE(slurp(dir / "stderr").find("resuming"), std::string::npos) << slurp(dir / "stderr");
+  expect_same_result(ref, tamp::read_result(out), "resumed under a larger step budget");
+}
+
 TEST(Resume, RefusesCheckpointOfAnotherConfigAndStartsFreshWithoutOne) {
   const fs::path dir = fresh_dir("mismatch");
   const tamp::Config cfg = tamp::load_config(write_config(dir, "fire").string());

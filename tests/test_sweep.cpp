@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -543,6 +544,55 @@ TEST(SweepRun, MpiTwoRanksEqualOneJob) {
   EXPECT_NE(r.err.find("over 2 MPI ranks"), std::string::npos) << r.err;
   expect_same_sweep(ref, dir);
 #endif
+}
+
+// A step budget is no part of a run's identity: rerun with a larger prepare.max_steps, a sweep
+// keeps every run that finished within the old one and runs only the failed ones, to the
+// results of a sweep that had the larger budget from the start; a budget below a finished
+// run's steps is refused in one line (that result is not what this sweep would make).
+TEST(SweepRun, LargerStepBudgetKeepsWhatFinished) {
+  const fs::path ref = reference_sweep();
+  std::vector<long> steps;
+  for (const std::string& name : kSmallNames)
+    steps.push_back(result_summary((ref / (name + ".h5")).string())["steps_compress"].get<long>());
+  std::sort(steps.begin(), steps.end());
+  ASSERT_LT(steps.front(), steps.back()) << "the runs need different step counts";
+  const auto grid = [](long budget) {
+    return write("budget" + std::to_string(budget) + ".toml",
+                 "base = \"" + std::string(TAMP_SOURCE_DIR) + "/configs/ci/tiny.toml\"\n" +
+                     kSmallSet + "\"prepare.max_steps\" = " + std::to_string(budget) + "\n" +
+                     "[grid]\n\"sample.fines_content\" = [0.2, 0.3]\n\"sample.seed\" = [1, 2]\n")
+        .string();
+  };
+  // The shortest run finishes within a budget of its own steps; the longest does not.
+  const fs::path dir = scratch() / "budget";
+  Result r = run("sweep " + grid(steps.front()) + " -o " + dir.string());
+  EXPECT_EQ(r.status, 1) << r.err;
+  const std::set<std::string> kept = files_with(dir, ".h5"), failed = files_with(dir, ".failed.json");
+  ASSERT_FALSE(kept.empty());
+  ASSERT_FALSE(failed.empty());
+  EXPECT_EQ(kept.size() + failed.size(), 4u);
+  std::map<std::string, fs::file_time_type> stamps;
+  for (const std::string& n : kept) stamps[n] = fs::last_write_time(dir / (n + ".h5"));
+
+  r = run("sweep " + small_grid().string() + " -o " + dir.string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find(std::to_string(failed.size()) + " runs to do"), std::string::npos) << r.err;
+  for (const auto& [n, t] : stamps)
+    EXPECT_EQ(fs::last_write_time(dir / (n + ".h5")), t) << n << " was rerun";
+  expect_same_sweep(ref, dir);
+
+  const long below = steps.front() - 1;
+  r = run("sweep " + grid(below) + " -o " + dir.string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("took more steps than this sweep allows: steps_compress = "),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find(" > prepare.max_steps = " + std::to_string(below) + "; "),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(lines(r.err), 1) << r.err;
+  for (const auto& [n, t] : stamps) EXPECT_EQ(fs::last_write_time(dir / (n + ".h5")), t) << n;
 }
 
 TEST(SweepRun, FailedRunRecordedAndRetriedOthersKept) {

@@ -459,6 +459,12 @@ std::vector<std::string> differing_keys(const Config& a, const Config& b) {
   return out;
 }
 
+bool is_step_budget(const std::string& difference) {
+  for (const char* key : {"prepare.max_steps ", "probe.max_steps "})
+    if (difference.rfind(key, 0) == 0) return true;
+  return false;
+}
+
 SweepGrid load_sweep_grid(const std::string& path) {
   const toml::value doc = parse_toml(read_file(path, "sweep grid file"), path);
   SweepGrid grid;

@@ -118,6 +118,10 @@ std::string config_to_toml(const Config& config);
 // The keys ("section.key", schema order) whose values differ between a and b, each with both
 // values: "sample.psr (2.0 vs 3.0)".
 std::vector<std::string> differing_keys(const Config& a, const Config& b);
+// Whether an entry of differing_keys is a step budget (prepare.max_steps, probe.max_steps): a
+// budget only stops a stage that has not converged, so a run that finished within a budget
+// gives the same result under any budget at least that large.
+bool is_step_budget(const std::string& difference);
 
 // DESIGN.md "Sweep grid (contract)".
 struct SweepGrid {

@@ -313,8 +313,10 @@ void run_state_io(StateIO& a, std::string& config_text, RunState& r,
   }
 }
 
-// Keys a resumed run may change: they change no result.
+// Keys a resumed run may change: they change no result (a step budget only decides whether
+// the run stops unconverged).
 bool result_neutral(const std::string& difference) {
+  if (is_step_budget(difference)) return true;
   for (const char* key : {"output.progress ", "output.checkpoint_interval ",
                           "output.checkpoint_steps "})
     if (difference.rfind(key, 0) == 0) return true;

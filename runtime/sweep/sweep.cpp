@@ -212,6 +212,23 @@ bool in_shard(std::size_t run_index, const Shard& shard) {
          static_cast<std::size_t>(shard.index - 1);
 }
 
+namespace {
+// The step budgets of `want` that the finished run r went past ("" if none), for an error.
+std::string over_budget(const ResultData& r, const Config& want) {
+  std::string out;
+  const auto check = [&](const std::string& field, const char* key, long budget) {
+    for (const auto& [name, steps] : r.scalars)
+      if (name == field && steps > static_cast<double>(budget))
+        out += (out.empty() ? "" : ", ") + field + " = " +
+               std::to_string(static_cast<long>(steps)) + " > " + key + " = " +
+               std::to_string(budget);
+  };
+  check("steps_compress", "prepare.max_steps", want.prepare.max_steps);
+  check("steps_probe", "probe.max_steps", want.probe.max_steps);
+  return out;
+}
+}  // namespace
+
 void SweepRecord::scan() {
   for (std::size_t i = 0; i < plan_.runs.size(); ++i) {
     if (done_.count(i)) continue;
@@ -231,12 +248,19 @@ void SweepRecord::scan() {
                                "); use another -o DIR or remove the file");
     }
     if (file_config != plan_.runs[i].config_text) {
+      const Config want = parse_config(plan_.runs[i].config_text, path);
       std::string differ;
-      for (const std::string& d : differing_keys(parse_config(file_config, path),
-                                                 parse_config(plan_.runs[i].config_text, path)))
-        differ += (differ.empty() ? "" : ", ") + d;
-      throw std::runtime_error(path + ": made with another config: " + differ +
-                               " (file vs this sweep); use another -o DIR or remove the file");
+      for (const std::string& d : differing_keys(parse_config(file_config, path), want))
+        if (!is_step_budget(d)) differ += (differ.empty() ? "" : ", ") + d;
+      if (!differ.empty())
+        throw std::runtime_error(path + ": made with another config: " + differ +
+                                 " (file vs this sweep); use another -o DIR or remove the file");
+      // Only the step budgets differ: the same result, if the run finished within this
+      // sweep's (a sweep may raise its budgets without rerunning what converged).
+      const std::string over = over_budget(r, want);
+      if (!over.empty())
+        throw std::runtime_error(path + ": took more steps than this sweep allows: " + over +
+                                 "; use another -o DIR or remove the file");
     }
     done_[i] = result_summary(path);
   }
