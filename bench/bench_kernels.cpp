@@ -15,6 +15,7 @@
 #include "kernels/pair_forces_simd.hpp"
 #include "kernels/parallel.hpp"
 #include "kernels/walls.hpp"
+#include "runtime/measure/reductions.hpp"
 #include "runtime/scene/mixture.hpp"
 #include "runtime/scene/scene.hpp"
 #include "runtime/scene/scene_builder.hpp"

@@ -17,6 +17,7 @@
 
 #include "cli_util.hpp"
 #include "runtime/io/config.hpp"
+#include "runtime/measure/reductions.hpp"
 #include "runtime/run/run.hpp"
 #include "runtime/stages/fire.hpp"
 #include "runtime/stages/linear_probe/linear_probe.hpp"

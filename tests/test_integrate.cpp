@@ -6,6 +6,8 @@
 #include <cstring>
 
 #include "kernels/integrate.hpp"
+#include "runtime/measure/reductions.hpp"
+#include "runtime/scene/inertia.hpp"
 #include "test_util.hpp"
 
 using namespace tamp;

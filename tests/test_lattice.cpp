@@ -7,6 +7,7 @@
 #include <cstdio>
 
 #include "runtime/measure/measure.hpp"
+#include "runtime/measure/reductions.hpp"
 #include "runtime/stages/compress.hpp"
 #include "runtime/stages/probe.hpp"
 #include "runtime/stages/servo.hpp"

@@ -10,6 +10,7 @@
 
 #include "kernels/contact_law.hpp"
 #include "kernels/integrate.hpp"
+#include "runtime/measure/reductions.hpp"
 #include "test_util.hpp"
 
 namespace tamp {

@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "kernels/pair_forces_simd.hpp"
+#include "runtime/measure/reductions.hpp"
 #include "test_util.hpp"
 
 using namespace tamp;

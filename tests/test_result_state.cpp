@@ -15,6 +15,7 @@
 #include "scratch_dir.hpp"
 #include "runtime/io/config.hpp"
 #include "runtime/io/result_io.hpp"
+#include "runtime/measure/reductions.hpp"
 #include "runtime/run/run.hpp"
 #include "runtime/scene/scene.hpp"
 

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstring>
 
+#include "runtime/measure/reductions.hpp"
+#include "runtime/scene/inertia.hpp"
 #include "test_util.hpp"
 
 using namespace tamp;

@@ -19,6 +19,7 @@
 #include "runtime/io/config.hpp"
 #include "runtime/io/result_io.hpp"
 #include "runtime/run/run.hpp"
+#include "runtime/scene/inertia.hpp"
 #include "runtime/stages/fire.hpp"
 #include "runtime/stages/probe.hpp"
 #include "runtime/stages/relax.hpp"

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "runtime/measure/reductions.hpp"
 #include "runtime/scene/scene.hpp"
 
 namespace tamp {

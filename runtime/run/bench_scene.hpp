@@ -3,6 +3,7 @@
 #include <string>
 
 #include "runtime/io/packing.hpp"
+#include "runtime/measure/reductions.hpp"
 #include "runtime/scene/scene.hpp"
 
 namespace tamp {

@@ -17,6 +17,7 @@
 #include "runtime/io/result_io.hpp"
 #include "runtime/measure/measure.hpp"
 #include "runtime/run/resources.hpp"
+#include "runtime/scene/inertia.hpp"
 #include "runtime/scene/mixture.hpp"
 #include "runtime/scene/scene.hpp"
 #include "runtime/scene/scene_builder.hpp"

@@ -1,10 +1,13 @@
 // The scene: particles, boundary (six walls and/or periodic axes), material, contact state and
 // the shared time loop. Protocols (relax, compress, probe) drive it by setting wall velocities,
 // the contact model and damping, and calling step().
+// Its members are defined by concern: scene.cpp (forces, the step, device residency),
+// scene_lists.cpp (the pair lists and when to rebuild them), scene_io.cpp (the checkpoint
+// state). Beside it: spring_history.hpp (tangential springs across list changes), inertia.hpp
+// (masses, critical step, stability guard), runtime/measure/reductions.hpp (sums over a scene).
 #pragma once
 #include <array>
 #include <cstdint>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -15,13 +18,6 @@
 #include "runtime/scene/part_balance.hpp"
 
 namespace tamp {
-
-using Mat3 = std::array<std::array<double, 3>, 3>;
-
-// Thrown by the stability guard; the message names the likely cause.
-struct InstabilityError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
 
 class StateIO;  // runtime/io/checkpoint.hpp
 
@@ -186,51 +182,5 @@ inline std::array<double, 3> pair_branch(const Scene& s, const MinImage& box, st
   return {min_image(ps.x[j] - ps.x[i], box.lx, box.px), min_image(ps.y[j] - ps.y[i], box.ly, box.py),
           min_image(ps.z[j] - ps.z[i], box.lz, box.pz)};
 }
-
-// ---- Reductions (deterministic for any thread count) ----
-std::int64_t count_contacts(const Scene& s);  // particle-particle pairs with overlap > 0
-double kinetic_energy(const Scene& s);        // J, translational + rotational
-double elastic_energy(const Scene& s);        // J, Hertz normal (+ tangential springs)
-// Mean |net force| over particles / mean |contact force| over contacts (PFC's definition).
-double unbalanced_ratio(const Scene& s);
-// Love-Weber stress, compression positive, Pa: (1/V) sum over contacts of f (x) branch.
-Mat3 love_weber_stress(const Scene& s, bool include_walls);
-// Normal force on each wall from the particles, N (positive: pushed outwards).
-std::array<double, 6> wall_forces_total(const Scene& s);
-// The terms of that sum, candidate by candidate (k in [0, wall_cand.size())), for a caller's
-// own block_sums: the six walls' forces on candidate k.
-struct WallSum6 {
-  double w[6] = {0, 0, 0, 0, 0, 0};
-  WallSum6& operator+=(const WallSum6& o) {
-    for (int k = 0; k < 6; ++k) w[k] += o.w[k];
-    return *this;
-  }
-};
-inline auto wall_force_terms(const Scene& s) {
-  const double* fn = s.wall_fn.data();
-  return [fn](std::int64_t k) {
-    WallSum6 v;
-    for (int w = 0; w < 6; ++w) v.w[w] = fn[6 * k + w];
-    return v;
-  };
-}
-// Per particle: number of particle-particle contacts (overlap > 0), in store order.
-std::vector<std::int32_t> contacts_per_particle(const Scene& s);
-// Critical time step: min over particles of sqrt(m / sum k) (and sqrt(I / sum kt c^2)), s.
-double critical_time_step(const Scene& s);
-// Sets every sphere's mass and moment of inertia from its radius and s.density, the mass raised
-// to at least mass_scaling x the lightest sphere's (density scaling; 1: the true masses), and
-// s.mass_scaling, which reference_time_step reads. With `stiffness`, instead, each sphere's
-// mass is the largest sphere's true mass times r / r_max: proportional to the stiffness its
-// contacts reach at a given stress (Hertz: k ~ r at a contact force ~ sigma r^2), so that every
-// sphere has the same critical period, the largest sphere's (a diagonal preconditioner of the
-// preparation: its static end state does not depend on the masses).
-void set_inertia(Scene& s, double mass_scaling, bool stiffness = false);
-// Checks for a non-finite state and, with speeds, for velocity blow-up: a dense packing near
-// equilibrium never moves a sphere by a tenth of the smallest radius in one step; when it
-// does, the integration is unstable. FIRE checks without speeds: its velocity mixing can hand
-// a light sphere in free flight any speed while its step stays below the critical one.
-// Throws InstabilityError naming the cause.
-void stability_guard(const Scene& s, bool speeds = true);
 
 }  // namespace tamp

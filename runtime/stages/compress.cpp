@@ -5,6 +5,8 @@
 #include <stdexcept>
 
 #include "runtime/io/checkpoint.hpp"
+#include "runtime/measure/reductions.hpp"
+#include "runtime/scene/inertia.hpp"
 #include "runtime/stages/equilibrium.hpp"
 #include "runtime/stages/time_step.hpp"
 

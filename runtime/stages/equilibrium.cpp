@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "runtime/measure/reductions.hpp"
 #include "runtime/stages/servo.hpp"
 
 namespace tamp {

@@ -8,6 +8,8 @@
 #include "kernels/integrate.hpp"
 #include "kernels/parallel.hpp"
 #include "runtime/io/checkpoint.hpp"
+#include "runtime/measure/reductions.hpp"
+#include "runtime/scene/inertia.hpp"
 #include "runtime/stages/equilibrium.hpp"
 #include "runtime/stages/time_step.hpp"
 

@@ -1,5 +1,6 @@
 #include "runtime/stages/history.hpp"
 
+#include "runtime/measure/reductions.hpp"
 #include "runtime/stages/servo.hpp"
 
 namespace tamp {

@@ -6,6 +6,8 @@
 #include <string>
 
 #include "runtime/io/checkpoint.hpp"
+#include "runtime/measure/reductions.hpp"
+#include "runtime/scene/inertia.hpp"
 
 namespace tamp {
 

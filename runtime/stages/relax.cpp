@@ -1,5 +1,7 @@
 #include "runtime/stages/relax.hpp"
 
+#include "runtime/measure/reductions.hpp"
+#include "runtime/scene/inertia.hpp"
 #include "runtime/stages/time_step.hpp"
 
 namespace tamp {

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "kernels/parallel.hpp"
+#include "runtime/measure/reductions.hpp"
 
 namespace tamp {
 

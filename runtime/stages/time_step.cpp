@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "runtime/scene/inertia.hpp"
+
 namespace tamp {
 
 double min_radius(const Scene& s) {

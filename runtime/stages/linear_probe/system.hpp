@@ -12,6 +12,7 @@
 #include <utility>
 #include <vector>
 
+#include "runtime/measure/reductions.hpp"
 #include "runtime/stages/linear_probe/linear_probe.hpp"
 
 namespace tamp::linear {
