@@ -76,14 +76,7 @@ inline Scene sc_lattice_scene(const std::vector<double>& site, double edge, doub
   for (std::size_t ix = 0; ix < n; ++ix)
     for (std::size_t iy = 0; iy < n; ++iy)
       for (std::size_t iz = 0; iz < n; ++iz, ++k) x[k] = site[ix], y[k] = site[iy], z[k] = site[iz];
-  SceneSpec spec;
-  spec.box = {edge, edge, edge};
-  spec.boundary = boundary;
-  spec.skin = 0.05 * R;
-  spec.near_factor = 0.0;
-  Scene s = build_scene({x, y, z, r}, spec);
-  s.reorder_every = 0;
-  return s;
+  return fixed_skin_scene({x, y, z, r}, edge, boundary, 0.05 * R);
 }
 
 // n^3 touching spheres of radius R in a simple cubic lattice, walls touching the outer layer.

@@ -69,15 +69,17 @@ TEST(PairList, SameListForAnyGrid) {
   for (std::uint64_t seed = 1; seed <= 2; ++seed) {
     if (!periodic && box < 0.02) continue;
     const std::int64_t n = box < 0.02 ? 80 : 600;
-    Scene s = test::empty_scene(n, periodic, box);
-    test::random_spheres(s, box, 0.25e-3, 9.0, seed, periodic ? 0.0 : 1e-3);
+    const test::Spheres sp =
+        test::random_spheres(n, box, 0.25e-3, 9.0, seed, periodic ? 0.0 : 1e-3);
+    Domain domain;
+    domain.periodic = {periodic, periodic, periodic};
+    domain.length = {box, box, box};
     const double skin = 0.1e-3;
     auto build = [&](bool multilevel, double ratio, int levels) {
       GridOptions o;
       o.multilevel = multilevel, o.level_ratio = ratio, o.max_levels = levels;
       PairList l;
-      build_pair_list(n, s.ps.x.data(), s.ps.y.data(), s.ps.z.data(), s.ps.radius.data(),
-                      s.domain, skin, o, l);
+      build_pair_list(n, sp.x.data(), sp.y.data(), sp.z.data(), sp.r.data(), domain, skin, o, l);
       return l;
     };
     const PairList want = build(false, 2.0, 1);

@@ -1,6 +1,7 @@
 // Small scene builders shared by the tests.
 #pragma once
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <random>
@@ -27,20 +28,43 @@ inline Scene empty_scene(std::int64_t n, bool periodic, double box) {
   return s;
 }
 
-// Random polydisperse spheres (radii log-uniform over a size ratio) in a cube of edge L.
+// Spheres placed by a test, for build_scene (arrays() views the vectors).
+struct Spheres {
+  std::vector<double> x, y, z, r;  // m
+  explicit Spheres(std::size_t n) : x(n), y(n), z(n), r(n) {}
+  SphereArrays arrays() const { return {x, y, z, r}; }
+};
+
+// The scene build_scene makes of these spheres in a box of the given edge, with a fixed skin,
+// no near list, and the store never reordered (the tests address spheres by index).
+inline Scene fixed_skin_scene(const SphereArrays& spheres, double edge, Boundary boundary,
+                              double skin, ContactModel model = ContactModel::Frictionless) {
+  SceneSpec spec;
+  spec.box = {edge, edge, edge};
+  spec.boundary = boundary;
+  spec.skin = skin;
+  spec.near_factor = 0.0;
+  spec.model = model;
+  Scene s = build_scene(spheres, spec);
+  s.reorder_every = 0;
+  return s;
+}
+
+// n random polydisperse spheres (radii log-uniform over a size ratio) in a cube of edge L.
 // std::mt19937_64 is specified by the standard, so the stream is portable; we only use raw
 // draws scaled by hand (no std:: distributions).
-inline void random_spheres(Scene& s, double L, double rmin, double size_ratio, std::uint64_t seed,
-                           double margin = 0.0) {
+inline Spheres random_spheres(std::int64_t n, double L, double rmin, double size_ratio,
+                              std::uint64_t seed, double margin = 0.0) {
+  Spheres s(static_cast<std::size_t>(n));
   std::mt19937_64 g(seed);
   auto u = [&] { return (g() >> 11) * (1.0 / 9007199254740992.0); };
-  for (std::int64_t i = 0; i < s.ps.n; ++i) {
-    const double r = rmin * std::pow(size_ratio, u());
-    s.ps.x[i] = margin + (L - 2 * margin) * u();
-    s.ps.y[i] = margin + (L - 2 * margin) * u();
-    s.ps.z[i] = margin + (L - 2 * margin) * u();
-    s.ps.set_sphere(i, r, s.density);
+  for (std::int64_t i = 0; i < n; ++i) {
+    s.r[i] = rmin * std::pow(size_ratio, u());
+    s.x[i] = margin + (L - 2 * margin) * u();
+    s.y[i] = margin + (L - 2 * margin) * u();
+    s.z[i] = margin + (L - 2 * margin) * u();
   }
+  return s;
 }
 
 // A compressed random cluster in a periodic box: 125 spheres on a jittered lattice with
@@ -49,7 +73,8 @@ inline Scene cluster(ContactModel m, bool periodic_cluster_in_middle = false) {
   const int k = 5;
   const double r0 = 1e-3, a = 1.97 * r0;  // lattice spacing: overlapping neighbours
   const double L = periodic_cluster_in_middle ? 30 * r0 : k * a;
-  Scene s = empty_scene(k * k * k, true, L);
+  Spheres sp(k * k * k);
+  std::vector<std::array<double, 6>> v(sp.r.size());  // vx, vy, vz, wx, wy, wz
   std::mt19937_64 g(7);
   auto u = [&] { return (g() >> 11) * (1.0 / 9007199254740992.0) - 0.5; };
   const double off = periodic_cluster_in_middle ? 0.5 * L - 0.5 * k * a : 0.0;
@@ -57,21 +82,24 @@ inline Scene cluster(ContactModel m, bool periodic_cluster_in_middle = false) {
   for (int ix = 0; ix < k; ++ix)
     for (int iy = 0; iy < k; ++iy)
       for (int iz = 0; iz < k; ++iz, ++n) {
-        s.ps.set_sphere(n, r0 * (1 + 0.05 * u()), s.density);
-        s.ps.x[n] = off + (ix + 0.5) * a + 0.02 * r0 * u();
-        s.ps.y[n] = off + (iy + 0.5) * a + 0.02 * r0 * u();
-        s.ps.z[n] = off + (iz + 0.5) * a + 0.02 * r0 * u();
-        s.ps.vx[n] = 0.05 * u();
-        s.ps.vy[n] = 0.05 * u();
-        s.ps.vz[n] = 0.05 * u();
+        sp.r[n] = r0 * (1 + 0.05 * u());
+        sp.x[n] = off + (ix + 0.5) * a + 0.02 * r0 * u();
+        sp.y[n] = off + (iy + 0.5) * a + 0.02 * r0 * u();
+        sp.z[n] = off + (iz + 0.5) * a + 0.02 * r0 * u();
+        v[n][0] = 0.05 * u();
+        v[n][1] = 0.05 * u();
+        v[n][2] = 0.05 * u();
         if (m != ContactModel::Frictionless) {
-          s.ps.wx[n] = 50 * u();
-          s.ps.wy[n] = 50 * u();
-          s.ps.wz[n] = 50 * u();
+          v[n][3] = 50 * u();
+          v[n][4] = 50 * u();
+          v[n][5] = 50 * u();
         }
       }
-  s.skin = 0.2 * r0;
-  s.set_model(m);
+  Scene s = fixed_skin_scene(sp.arrays(), L, Boundary::PeriodicCell, 0.2 * r0, m);
+  for (std::int64_t i = 0; i < s.ps.n; ++i) {
+    s.ps.vx[i] = v[i][0], s.ps.vy[i] = v[i][1], s.ps.vz[i] = v[i][2];
+    s.ps.wx[i] = v[i][3], s.ps.wy[i] = v[i][4], s.ps.wz[i] = v[i][5];
+  }
   s.rebuild();
   s.compute_forces();
   return s;
@@ -81,15 +109,9 @@ inline Scene cluster(ContactModel m, bool periodic_cluster_in_middle = false) {
 // walls.
 inline Scene random_mixture(bool periodic, std::uint64_t seed, ContactModel m) {
   const double L = 0.02;
-  Scene s = empty_scene(600, periodic, L);
-  random_spheres(s, L, 0.25e-3, 9.0, seed, periodic ? 0.0 : 1e-3);
-  if (!periodic) {
-    s.has_walls = true;
-    s.walls.position = {0, L, 0, L, 0, L};
-  }
-  s.skin = 0.1e-3;
-  s.set_model(m);
-  return s;
+  const Spheres sp = random_spheres(600, L, 0.25e-3, 9.0, seed, periodic ? 0.0 : 1e-3);
+  return fixed_skin_scene(sp.arrays(), L, periodic ? Boundary::PeriodicCell : Boundary::Walls,
+                          0.1e-3, m);
 }
 
 // A generated mixture between six walls at its box (or in a periodic cell of that box), the
