@@ -348,42 +348,45 @@ void resume(const std::string& path, const Config& cfg, RunState& r,
                              " of " + std::to_string(stages.size()));
 }
 
-}  // namespace
-
-nlohmann::json run_protocol(const Config& cfg, const std::string& out_path, int threads) {
-  RunOptions o;
-  o.threads = threads;
-  return run_protocol(cfg, out_path, o);
-}
-
-nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
-                            const RunOptions& opt) {
-  const auto t0 = std::chrono::steady_clock::now();
-  const std::clock_t c0 = std::clock();
-  if (opt.threads > 0) omp_set_num_threads(opt.threads);
-  check_run_memory(cfg, machine_memory_limit());  // before anything is read or allocated
-  check_prepare_masses(cfg);
-  RelaxStage relax(cfg.prepare);
-  CompressStage compress(cfg.prepare);
-  FireStage fire(cfg.prepare);
-  ProbeStage probe(cfg);
-  LinearProbeStage linear(cfg);
+// The protocol's stages for cfg, in the order they run.
+struct Protocol {
+  RelaxStage relax;
+  CompressStage compress;
+  FireStage fire;
+  ProbeStage probe;
+  LinearProbeStage linear;
   std::vector<Stage*> stages;
-  // A packing is taken as it is: no overlap relaxation.
-  if (cfg.sample.packing.empty() && cfg.prepare.relax_steps > 0) stages.push_back(&relax);
-  if (cfg.prepare.method == "fire") stages.push_back(&fire);
-  else stages.push_back(&compress);
-  if (cfg.probe.method == "linear") stages.push_back(&linear);
-  else stages.push_back(&probe);
 
+  explicit Protocol(const Config& cfg)
+      : relax(cfg.prepare), compress(cfg.prepare), fire(cfg.prepare), probe(cfg), linear(cfg) {
+    // A packing is taken as it is: no overlap relaxation.
+    if (cfg.sample.packing.empty() && cfg.prepare.relax_steps > 0) stages.push_back(&relax);
+    if (cfg.prepare.method == "fire") stages.push_back(&fire);
+    else stages.push_back(&compress);
+    if (cfg.probe.method == "linear") stages.push_back(&linear);
+    else stages.push_back(&probe);
+  }
+  Protocol(const Protocol&) = delete;  // stages points at the members
+  Protocol& operator=(const Protocol&) = delete;
+};
+
+// The checkpoint of a run writing out_path ("" when it writes no result file); refuses an
+// out_path that is its own checkpoint or cannot be written (not only once the run is done).
+std::string checked_checkpoint_path(const std::string& out_path) {
   const std::string ckpt = out_path.empty() ? "" : checkpoint_path(out_path);
   if (!ckpt.empty() && ckpt == out_path)
     throw std::runtime_error(out_path + ": a result file must not have the extension .ckpt");
-  if (!out_path.empty()) check_can_write(out_path);  // not only once the run is done
-  RunState r;
+  if (!out_path.empty()) check_can_write(out_path);
+  return ckpt;
+}
+
+// r from the checkpoint ckpt where resume_requested and it exists, else a new sample; stderr
+// says which, and when a fresh start will replace an old checkpoint.
+void start_or_resume(const Config& cfg, const std::string& ckpt, bool resume_requested,
+                     RunState& r, const std::vector<Stage*>& stages) {
   r.history.interval = cfg.output.history_interval;
   bool resumed = false;
-  if (opt.resume && !ckpt.empty()) {
+  if (resume_requested && !ckpt.empty()) {
     if (std::filesystem::exists(ckpt)) {
       resume(ckpt, cfg, r, stages);
       resumed = true;
@@ -405,110 +408,171 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
       set_inertia(r.scene, cfg.prepare.mass_scaling);
     record_generation(b, r.summary);
   }
-  Scene& s = r.scene;
-  Progress progress(cfg.output.progress);
+}
 
-  // Checkpoints at step boundaries: every checkpoint_steps steps, every checkpoint_interval s
-  // of wall time, and when a stop is requested (then the run ends with RunInterrupted).
-  auto last_save = std::chrono::steady_clock::now();
-  std::int64_t last_saved_step = -1;
-  const auto session_s = [&] {
+// Wall and CPU time (all threads) of this session, s, from its construction.
+struct SessionClock {
+  std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
+  std::clock_t c0 = std::clock();
+
+  double wall_s() const {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  };
-  const auto session_cpu_s = [&] {
-    return static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
-  };
-  const auto save = [&] {
-    const double before = r.wall_s, cpu_before = r.cpu_s;
-    r.wall_s += session_s();
-    r.cpu_s += session_cpu_s();
+  }
+  double cpu_s() const { return static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC; }
+};
+
+// Checkpoints at step boundaries: every checkpoint_steps steps, every checkpoint_interval s
+// of wall time, and when a stop is requested (then the run ends with RunInterrupted).
+class Checkpoints {
+ public:
+  Checkpoints(const Config& cfg, const RunOptions& opt, const std::string& path, RunState& r,
+              const std::vector<Stage*>& stages, const SessionClock& clock)
+      : cfg_(cfg), opt_(opt), path_(path), r_(r), stages_(stages), clock_(clock) {}
+
+  // Writes the run's state to the checkpoint, the times of this session included.
+  void save() {
+    const double before = r_.wall_s, cpu_before = r_.cpu_s;
+    r_.wall_s += clock_.wall_s();
+    r_.cpu_s += clock_.cpu_s();
     StateIO a;
-    std::string text = cfg.text;
-    run_state_io(a, text, r, stages);
-    r.wall_s = before;
-    r.cpu_s = cpu_before;
-    a.write(ckpt);
-    last_save = std::chrono::steady_clock::now();
-    last_saved_step = s.step_count;
-  };
-  const auto at_boundary = [&] {
-    if (ckpt.empty()) return;
-    const bool stop = (opt.stop && *opt.stop != 0) ||
-                      (opt.stop_at_step >= 0 && s.step_count >= opt.stop_at_step);
+    std::string text = cfg_.text;
+    run_state_io(a, text, r_, stages_);
+    r_.wall_s = before;
+    r_.cpu_s = cpu_before;
+    a.write(path_);
+    last_save_ = std::chrono::steady_clock::now();
+    last_saved_step_ = r_.scene.step_count;
+  }
+
+  // What run_stage calls at every step boundary.
+  void at_boundary() {
+    if (path_.empty()) return;
+    const Scene& s = r_.scene;
+    const bool stop = (opt_.stop && *opt_.stop != 0) ||
+                      (opt_.stop_at_step >= 0 && s.step_count >= opt_.stop_at_step);
     if (stop) {
       save();
       throw RunInterrupted("stopped at step " + std::to_string(s.step_count) + " (" +
-                           stages[r.stage]->timing.name + "); checkpoint " + ckpt +
+                           stages_[r_.stage]->timing.name + "); checkpoint " + path_ +
                            " written; continue with --resume");
     }
-    const long every = cfg.output.checkpoint_steps;
-    const double interval = cfg.output.checkpoint_interval;
+    const long every = cfg_.output.checkpoint_steps;
+    const double interval = cfg_.output.checkpoint_interval;
     const bool due =
-        (every > 0 && s.step_count % every == 0 && s.step_count != last_saved_step) ||
+        (every > 0 && s.step_count % every == 0 && s.step_count != last_saved_step_) ||
         (interval > 0 && std::chrono::duration<double>(std::chrono::steady_clock::now() -
-                                                       last_save).count() >= interval);
+                                                       last_save_).count() >= interval);
     if (!due) return;
     try {
       save();
     } catch (const std::runtime_error& e) {
       // A failed periodic checkpoint costs only insurance: the previous one stays valid.
       std::fprintf(stderr, "tamp: warning: checkpoint not written: %s\n", e.what());
-      last_save = std::chrono::steady_clock::now();
+      last_save_ = std::chrono::steady_clock::now();
     }
-  };
+  }
 
+ private:
+  const Config& cfg_;
+  const RunOptions& opt_;
+  const std::string& path_;
+  RunState& r_;
+  const std::vector<Stage*>& stages_;
+  const SessionClock& clock_;
+  std::chrono::steady_clock::time_point last_save_ = std::chrono::steady_clock::now();
+  std::int64_t last_saved_step_ = -1;
+};
+
+// What a finished stage adds to the run: after the preparation (true masses again, at their
+// time step) the prepared sample's measurements and positions; after every stage its result
+// fields, steps and wall time.
+void record_stage(const Stage& stage, const Config& cfg, RunState& r) {
+  Scene& s = r.scene;
+  if (stage.kind == StageKind::Compress) {
+    if (s.mass_scaling > 1.0 || s.stiffness_masses) {
+      // Density scaling ends with the preparation: the probe runs with the true masses, at
+      // their time step (the equilibrium reached does not depend on the masses).
+      set_inertia(s, 1.0);
+      update_time_step(s, cfg.prepare.time_step_safety, cfg.prepare.confining_stress);
+    }
+    // The stage ended with forces computed for its final positions (criteria_hold_now):
+    // the state measured here is the one kept, stored and probed.
+    record_prepared(s, cfg.sample, r.summary);
+    r.prepared = {in_user_order(s, s.ps.x), in_user_order(s, s.ps.y), in_user_order(s, s.ps.z),
+                  state_box(s)};
+  }
+  stage.report(r.summary);
+  r.summary["steps_" + stage.timing.name] = stage.timing.steps;
+  r.summary["wall_s_" + stage.timing.name] = stage.timing.wall_s;
+}
+
+// The PSD of the scene's spheres (by diameter).
+PsdStats scene_psd(const Scene& s) {
+  std::vector<double> diam(static_cast<std::size_t>(s.ps.n));
+  for (std::int64_t i = 0; i < s.ps.n; ++i) diam[i] = 2.0 * s.ps.radius[i];
+  return psd_stats(diam);
+}
+
+// Writes the result file, then removes the checkpoint; where the result cannot be written, the
+// computed state goes to the checkpoint if it can, and the error says where it is.
+void write_run_result(const Config& cfg, const std::string& out_path, const RunState& r,
+                      const PsdStats& psd, Checkpoints& checkpoints, const std::string& ckpt) {
+  try {
+    write_result(out_path, result_data(cfg, r.scene, r.history, psd, r.summary, r.prepared));
+  } catch (const std::runtime_error& e) {
+    // Keep what was computed (a full disk may have room for the checkpoint once the partial
+    // result is gone): then --resume only writes the result.
+    std::string kept;
+    try {
+      checkpoints.save();
+      kept = "; the computed state is in " + ckpt + ": rerun with --resume to write the result";
+    } catch (const std::runtime_error& c) {
+      kept = std::string("; nor could the computed state be saved (") + c.what() + ")" +
+             (std::filesystem::exists(ckpt) ? "; " + ckpt + " holds the last checkpoint" : "");
+    }
+    throw std::runtime_error(e.what() + kept);
+  }
+  // Only once the result is in place: a kill in between leaves both, and a resume redoes
+  // the tail and writes the same result.
+  std::filesystem::remove(ckpt);
+  std::filesystem::remove(ckpt + ".tmp");
+}
+
+}  // namespace
+
+nlohmann::json run_protocol(const Config& cfg, const std::string& out_path, int threads) {
+  RunOptions o;
+  o.threads = threads;
+  return run_protocol(cfg, out_path, o);
+}
+
+nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
+                            const RunOptions& opt) {
+  const SessionClock clock;
+  if (opt.threads > 0) omp_set_num_threads(opt.threads);
+  check_run_memory(cfg, machine_memory_limit());  // before anything is read or allocated
+  check_prepare_masses(cfg);
+  Protocol protocol(cfg);
+  const std::vector<Stage*>& stages = protocol.stages;
+  const std::string ckpt = checked_checkpoint_path(out_path);
+  RunState r;
+  start_or_resume(cfg, ckpt, opt.resume, r, stages);
+  Progress progress(cfg.output.progress);
+  Checkpoints checkpoints(cfg, opt, ckpt, r, stages, clock);
   for (; r.stage < stages.size(); ++r.stage) {
     Stage& stage = *stages[r.stage];
-    run_stage(stage, s, r.history, progress, at_boundary);
-    if (stage.kind == StageKind::Compress) {
-      if (s.mass_scaling > 1.0 || s.stiffness_masses) {
-        // Density scaling ends with the preparation: the probe runs with the true masses, at
-        // their time step (the equilibrium reached does not depend on the masses).
-        set_inertia(s, 1.0);
-        update_time_step(s, cfg.prepare.time_step_safety, cfg.prepare.confining_stress);
-      }
-      // The stage ended with forces computed for its final positions (criteria_hold_now):
-      // the state measured here is the one kept, stored and probed.
-      record_prepared(s, cfg.sample, r.summary);
-      r.prepared = {in_user_order(s, s.ps.x), in_user_order(s, s.ps.y), in_user_order(s, s.ps.z),
-                    state_box(s)};
-    }
-    stage.report(r.summary);
-    r.summary["steps_" + stage.timing.name] = stage.timing.steps;
-    r.summary["wall_s_" + stage.timing.name] = stage.timing.wall_s;
+    run_stage(stage, r.scene, r.history, progress, [&] { checkpoints.at_boundary(); });
+    record_stage(stage, cfg, r);
   }
   progress.done();
 
-  nlohmann::json& j = r.summary;
-  std::vector<double> diam(static_cast<std::size_t>(s.ps.n));
-  for (std::int64_t i = 0; i < s.ps.n; ++i) diam[i] = 2.0 * s.ps.radius[i];
-  const PsdStats psd = psd_stats(diam);
-  record_final(cfg, s, psd, j);
-  j["wall_s"] = r.wall_s + session_s();
+  const PsdStats psd = scene_psd(r.scene);
+  record_final(cfg, r.scene, psd, r.summary);
+  r.summary["wall_s"] = r.wall_s + clock.wall_s();
   // What a run costs on a shared machine: wall time grows with the load, CPU time much less.
-  j["cpu_s"] = r.cpu_s + session_cpu_s();
-  if (!out_path.empty()) {
-    try {
-      write_result(out_path, result_data(cfg, s, r.history, psd, j, r.prepared));
-    } catch (const std::runtime_error& e) {
-      // Keep what was computed (a full disk may have room for the checkpoint once the partial
-      // result is gone): then --resume only writes the result.
-      std::string kept;
-      try {
-        save();
-        kept = "; the computed state is in " + ckpt + ": rerun with --resume to write the result";
-      } catch (const std::runtime_error& c) {
-        kept = std::string("; nor could the computed state be saved (") + c.what() + ")" +
-               (std::filesystem::exists(ckpt) ? "; " + ckpt + " holds the last checkpoint" : "");
-      }
-      throw std::runtime_error(e.what() + kept);
-    }
-    // Only once the result is in place: a kill in between leaves both, and a resume redoes
-    // the tail and writes the same result.
-    std::filesystem::remove(ckpt);
-    std::filesystem::remove(ckpt + ".tmp");
-  }
-  return j;
+  r.summary["cpu_s"] = r.cpu_s + clock.cpu_s();
+  if (!out_path.empty()) write_run_result(cfg, out_path, r, psd, checkpoints, ckpt);
+  return r.summary;
 }
 
 nlohmann::json result_summary(const std::string& path) {
