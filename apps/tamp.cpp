@@ -183,6 +183,184 @@ int parse_command_line(CLI::App& app, int argc, char** argv) {
   return -1;
 }
 
+// Each subcommand: the options its parser fills in, the function that declares them (in the
+// order `tamp --help` lists the subcommands) and the one that runs it (*_main).
+struct RunCommand {
+  CLI::App* app = nullptr;
+  std::string config, out;
+  std::vector<std::string> set;
+  tamp::RunOptions opt;
+};
+
+void add_run_command(CLI::App& app, RunCommand& c) {
+  c.app = app.add_subcommand("run", "generate, prepare and probe one sample; write OUT.h5");
+  c.app->add_option("config", c.config, "TOML config file")->required();
+  c.app->add_option("-o,--output", c.out,
+                    "result file (default: CONFIG's file name with .h5, in the current directory)");
+  c.app->add_option("--set", c.set, "override a config key: section.key=value (repeatable)");
+  c.app->add_option("--threads", c.opt.threads,
+                    "OpenMP threads (default: the cores no other process is using)");
+  c.app->add_flag("--resume", c.opt.resume,
+                  "continue from OUT's checkpoint (OUT.ckpt) if there is one, else start afresh");
+}
+
+int run_main(RunCommand& c) {
+  if (c.opt.threads < 0) throw std::runtime_error("--threads must be >= 1");
+  if (c.opt.threads == 0 && !std::getenv("OMP_NUM_THREADS")) {
+    // Threads on a core another process uses wait at every barrier (3 a step), so a run
+    // on more threads than free cores is many times slower than on one
+    // (docs/reliability.md, "A loaded machine").
+    // Results do not depend on the thread count.
+    const int cores = omp_get_max_threads(), free = tamp::free_cores();
+    if (free < cores)
+      std::fprintf(stderr, "tamp: %d of %d cores busy: running on %d thread%s (--threads N "
+                   "sets the count)\n", cores - free, cores, free, free == 1 ? "" : "s");
+    c.opt.threads = free;
+  }
+  tamp::Config cfg = tamp::load_config(c.config, c.set);
+  // In the current directory, not beside the config: an installed config's folder
+  // (/usr/share/tamp/configs) is not the user's to write.
+  if (c.out.empty()) c.out = std::filesystem::path(c.config).stem().string() + ".h5";
+  c.opt.stop = &stop_signal;
+  catch_stop_signals();
+  try {
+    nlohmann::json j = tamp::run_protocol(cfg, c.out, c.opt);
+    std::cout << j.dump() << std::endl;
+  } catch (const tamp::RunInterrupted& e) {
+    std::cerr << "tamp: " << strsignal(stop_signal) << ": " << e.what() << std::endl;
+    return tamp::kExitInterrupted;
+  }
+  return 0;
+}
+
+struct SweepCommand {
+  CLI::App* app = nullptr;
+  std::string grid, dir, shard = "1/1";
+  tamp::SweepOptions opt;
+  bool mpi = false, dry_run = false;
+};
+
+void add_sweep_command(CLI::App& app, SweepCommand& c) {
+  c.app = app.add_subcommand("sweep", "run a grid of configs into DIR (resumable)");
+  c.app->add_option("grid", c.grid, "sweep grid TOML: base, [set], [grid]")->required();
+  c.app->add_option("-o,--output", c.dir, "output directory (default: GRID's path without .toml)");
+  c.app->add_option("--jobs", c.opt.jobs, "runs at once on this machine")->capture_default_str();
+  c.app->add_option("--threads-per-run", c.opt.threads_per_run, "OpenMP threads of each run")
+      ->capture_default_str();
+  c.app->add_option("--shard", c.shard, "only shard I of N, 1 <= I <= N (run index % N == I - 1)")
+      ->capture_default_str();
+  c.app->add_flag("--mpi", c.mpi, "MPI mode (automatic under mpirun with more than one process)");
+  c.app->add_flag("--dry-run", c.dry_run, "list the shard's runs and their status; run nothing");
+}
+
+struct InfoCommand {
+  CLI::App* app = nullptr;
+  std::string path;
+  bool json = false;
+};
+
+void add_info_command(CLI::App& app, InfoCommand& c) {
+  c.app = app.add_subcommand("info", "print a result file's summary");
+  c.app->add_option("result", c.path, "result file (.h5)")->required();
+  c.app->add_flag("--json", c.json, "print one JSON object");
+}
+
+int info_main(const InfoCommand& c) {
+  nlohmann::json j = tamp::result_summary(c.path);
+  if (c.json) {
+    std::cout << j.dump() << std::endl;
+  } else {
+    for (auto& [k, v] : j.items()) std::cout << k << " = " << v.dump() << "\n";
+  }
+  return 0;
+}
+
+struct FitCommand {
+  CLI::App* app = nullptr;
+  std::vector<std::string> inputs;
+  std::string out;
+  tamp::FitOptions opt;
+  double cu_f = 0, cu_c = 0;
+  CLI::Option *cu_f_option = nullptr, *cu_c_option = nullptr;
+  bool no_holdout = false;
+};
+
+void add_fit_command(CLI::App& app, FitCommand& c) {
+  c.app = app.add_subcommand("fit", "Cu^m fits of the paper's Eqs. (4)-(9) over results");
+  c.app->add_option("results", c.inputs, "sweep directory, .h5 result files or summary.csv")
+      ->required();
+  c.app->add_option("-o,--output", c.out, "FIT.json (FIT.md beside it; default DIR/fit.json)");
+  c.cu_f_option = c.app->add_option(
+      "--cu-f", c.cu_f,
+      "Cu of the fines (default: mean of the runs' Cu_fines weighted by n_fines)");
+  c.cu_c_option = c.app->add_option(
+      "--cu-c", c.cu_c,
+      "Cu of the coarse (default: mean of the runs' Cu_coarse weighted by n_coarse)");
+  c.app->add_option("--holdout", c.opt.holdout, "PSR values kept out of Eqs. (8)-(9), validated")
+      ->capture_default_str();
+  c.app->add_flag("--no-holdout", c.no_holdout, "hold no PSR out");
+}
+
+// The fit's options as given: a Cu only where set, no hold-out with --no-holdout.
+tamp::FitOptions fit_options(const FitCommand& c) {
+  tamp::FitOptions o = c.opt;
+  if (*c.cu_f_option) o.cu_f = c.cu_f;
+  if (*c.cu_c_option) o.cu_c = c.cu_c;
+  if (c.no_holdout) o.holdout.clear();
+  return o;
+}
+
+struct PredictCommand {
+  CLI::App* app = nullptr;
+  std::string fit;
+  double psr = 0, fc = 0, cn = 0, sigma0 = 200e3, gp = 29e9;
+  bool printed = false;
+};
+
+void add_predict_command(CLI::App& app, PredictCommand& c) {
+  c.app = app.add_subcommand("predict", "Cu^m (Eqs. (7)-(9)) and G0 (Eq. (3)) of a mixture");
+  c.app->add_option("--psr", c.psr, "coarse / fines mean diameter")->required();
+  c.app->add_option("--fc", c.fc, "fines content, mass fraction 0..1")->required();
+  c.app->add_option("--cn", c.cn, "mechanical coordination number CN_m")->required();
+  c.app->add_option("--sigma0", c.sigma0, "confining stress, Pa")->capture_default_str();
+  c.app->add_option("--gp", c.gp, "particle shear modulus, Pa")->capture_default_str();
+  auto* fit = c.app->add_option("--fit", c.fit, "coefficients from a tamp fit JSON "
+                                "(default: the ln(PSR) fit of the paper's Table 2)");
+  c.app->add_flag("--printed", c.printed, "the paper's Eqs. (8)-(9) as printed (a and b swapped)")
+      ->excludes(fit);
+}
+
+int predict_main(const PredictCommand& c) {
+  const tamp::CuModel m =
+      c.fit.empty() ? tamp::cu_model_paper(c.printed) : tamp::cu_model_from_fit(c.fit);
+  std::cout << tamp::predict_g0(m, c.psr, c.fc, c.cn, c.sigma0, c.gp).dump() << std::endl;
+  return 0;
+}
+
+struct BenchCommand {
+  CLI::App* app = nullptr;
+  std::string path;
+  tamp::BenchOptions opt;
+  bool json = false, single_grid = false;
+};
+
+void add_bench_command(CLI::App& app, BenchCommand& c) {
+  c.app = app.add_subcommand("bench-scene", "time plain DEM on a packing file (periodic)");
+  c.app->add_option("packing", c.path, "packing file: 'N Lx Ly Lz' then 'x y z r' lines")
+      ->required();
+  c.app->add_option("--steps", c.opt.steps, "time steps to run")->capture_default_str();
+  c.app->add_option("--mode", c.opt.mode, "frictionless | mindlin")->capture_default_str();
+  c.app->add_option("--threads", c.opt.threads, "OpenMP threads")->capture_default_str();
+  c.app->add_option("--dt", c.opt.dt, "time step, s (default 0.2 x Rayleigh time of the smallest)");
+  c.app->add_option("--near-factor", c.opt.near_factor,
+                    "near-list skin / Verlet skin, in [0, 1) (0: kernels run over the Verlet list)")
+      ->capture_default_str();
+  c.app->add_flag("--json", c.json, "print one JSON object");
+  c.app->add_flag("--single-grid", c.single_grid, "one cell grid sized by the largest sphere");
+  c.app->add_option("--simd", c.opt.simd, "pair kernel: auto | off | sse2 | avx2 | avx512f")
+      ->capture_default_str();
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -198,140 +376,30 @@ int main(int argc, char** argv) {
   // What result files record as tamp_version and git_commit.
   app.set_version_flag("--version", "tamp " TAMP_VERSION " (git commit " TAMP_GIT_COMMIT ")",
                        "print the version and git commit that result files record");
-
-  std::string run_config, run_out;
-  std::vector<std::string> run_set;
-  tamp::RunOptions run_opt;
-  auto* run = app.add_subcommand("run", "generate, prepare and probe one sample; write OUT.h5");
-  run->add_option("config", run_config, "TOML config file")->required();
-  run->add_option("-o,--output", run_out,
-                  "result file (default: CONFIG's file name with .h5, in the current directory)");
-  run->add_option("--set", run_set, "override a config key: section.key=value (repeatable)");
-  run->add_option("--threads", run_opt.threads,
-                  "OpenMP threads (default: the cores no other process is using)");
-  run->add_flag("--resume", run_opt.resume,
-                "continue from OUT's checkpoint (OUT.ckpt) if there is one, else start afresh");
-
-  std::string sweep_grid, sweep_dir, sweep_shard = "1/1";
-  tamp::SweepOptions sweep_opt;
-  bool sweep_mpi = false, sweep_dry = false;
-  auto* sweep = app.add_subcommand("sweep", "run a grid of configs into DIR (resumable)");
-  sweep->add_option("grid", sweep_grid, "sweep grid TOML: base, [set], [grid]")->required();
-  sweep->add_option("-o,--output", sweep_dir, "output directory (default: GRID's path without .toml)");
-  sweep->add_option("--jobs", sweep_opt.jobs, "runs at once on this machine")->capture_default_str();
-  sweep->add_option("--threads-per-run", sweep_opt.threads_per_run, "OpenMP threads of each run")
-      ->capture_default_str();
-  sweep->add_option("--shard", sweep_shard, "only shard I of N, 1 <= I <= N (run index % N == I - 1)")
-      ->capture_default_str();
-  sweep->add_flag("--mpi", sweep_mpi, "MPI mode (automatic under mpirun with more than one process)");
-  sweep->add_flag("--dry-run", sweep_dry, "list the shard's runs and their status; run nothing");
-
-  std::string info_path;
-  bool info_json = false;
-  auto* info = app.add_subcommand("info", "print a result file's summary");
-  info->add_option("result", info_path, "result file (.h5)")->required();
-  info->add_flag("--json", info_json, "print one JSON object");
-
-  std::vector<std::string> fit_inputs;
-  std::string fit_out;
-  tamp::FitOptions fit_opt;
-  double cu_f = 0, cu_c = 0;
-  bool no_holdout = false;
-  auto* fit = app.add_subcommand("fit", "Cu^m fits of the paper's Eqs. (4)-(9) over results");
-  fit->add_option("results", fit_inputs, "sweep directory, .h5 result files or summary.csv")->required();
-  fit->add_option("-o,--output", fit_out, "FIT.json (FIT.md beside it; default DIR/fit.json)");
-  auto* fit_cu_f = fit->add_option("--cu-f", cu_f, "Cu of the fines (default: mean of the runs' Cu_fines weighted by n_fines)");
-  auto* fit_cu_c = fit->add_option("--cu-c", cu_c, "Cu of the coarse (default: mean of the runs' Cu_coarse weighted by n_coarse)");
-  fit->add_option("--holdout", fit_opt.holdout, "PSR values kept out of Eqs. (8)-(9), validated")
-      ->capture_default_str();
-  fit->add_flag("--no-holdout", no_holdout, "hold no PSR out");
-
-  std::string predict_fit;
-  double p_psr = 0, p_fc = 0, p_cn = 0, p_sigma0 = 200e3, p_gp = 29e9;
-  bool printed = false;
-  auto* predict = app.add_subcommand("predict", "Cu^m (Eqs. (7)-(9)) and G0 (Eq. (3)) of a mixture");
-  predict->add_option("--psr", p_psr, "coarse / fines mean diameter")->required();
-  predict->add_option("--fc", p_fc, "fines content, mass fraction 0..1")->required();
-  predict->add_option("--cn", p_cn, "mechanical coordination number CN_m")->required();
-  predict->add_option("--sigma0", p_sigma0, "confining stress, Pa")->capture_default_str();
-  predict->add_option("--gp", p_gp, "particle shear modulus, Pa")->capture_default_str();
-  auto* predict_fit_opt = predict->add_option("--fit", predict_fit, "coefficients from a tamp fit JSON "
-                                              "(default: the ln(PSR) fit of the paper's Table 2)");
-  predict->add_flag("--printed", printed, "the paper's Eqs. (8)-(9) as printed (a and b swapped)")
-      ->excludes(predict_fit_opt);
-
-  std::string bench_path;
-  tamp::BenchOptions bo;
-  bool bench_json = false, single_grid = false;
-  auto* bench = app.add_subcommand("bench-scene", "time plain DEM on a packing file (periodic)");
-  bench->add_option("packing", bench_path, "packing file: 'N Lx Ly Lz' then 'x y z r' lines")
-      ->required();
-  bench->add_option("--steps", bo.steps, "time steps to run")->capture_default_str();
-  bench->add_option("--mode", bo.mode, "frictionless | mindlin")->capture_default_str();
-  bench->add_option("--threads", bo.threads, "OpenMP threads")->capture_default_str();
-  bench->add_option("--dt", bo.dt, "time step, s (default 0.2 x Rayleigh time of the smallest)");
-  bench->add_option("--near-factor", bo.near_factor,
-                    "near-list skin / Verlet skin, in [0, 1) (0: kernels run over the Verlet list)")
-      ->capture_default_str();
-  bench->add_flag("--json", bench_json, "print one JSON object");
-  bench->add_flag("--single-grid", single_grid, "one cell grid sized by the largest sphere");
-  bench->add_option("--simd", bo.simd, "pair kernel: auto | off | sse2 | avx2 | avx512f")
-      ->capture_default_str();
+  RunCommand run;
+  add_run_command(app, run);
+  SweepCommand sweep;
+  add_sweep_command(app, sweep);
+  InfoCommand info;
+  add_info_command(app, info);
+  FitCommand fit;
+  add_fit_command(app, fit);
+  PredictCommand predict;
+  add_predict_command(app, predict);
+  BenchCommand bench;
+  add_bench_command(app, bench);
 
   if (const int status = parse_command_line(app, argc, argv); status >= 0) return status;
   try {
-    if (*run) {
-      if (run_opt.threads < 0) throw std::runtime_error("--threads must be >= 1");
-      if (run_opt.threads == 0 && !std::getenv("OMP_NUM_THREADS")) {
-        // Threads on a core another process uses wait at every barrier (3 a step), so a run
-        // on more threads than free cores is many times slower than on one
-        // (docs/reliability.md, "A loaded machine").
-        // Results do not depend on the thread count.
-        const int cores = omp_get_max_threads(), free = tamp::free_cores();
-        if (free < cores)
-          std::fprintf(stderr, "tamp: %d of %d cores busy: running on %d thread%s (--threads N "
-                       "sets the count)\n", cores - free, cores, free, free == 1 ? "" : "s");
-        run_opt.threads = free;
-      }
-      tamp::Config cfg = tamp::load_config(run_config, run_set);
-      // In the current directory, not beside the config: an installed config's folder
-      // (/usr/share/tamp/configs) is not the user's to write.
-      if (run_out.empty()) run_out = std::filesystem::path(run_config).stem().string() + ".h5";
-      run_opt.stop = &stop_signal;
-      catch_stop_signals();
-      try {
-        nlohmann::json j = tamp::run_protocol(cfg, run_out, run_opt);
-        std::cout << j.dump() << std::endl;
-      } catch (const tamp::RunInterrupted& e) {
-        std::cerr << "tamp: " << strsignal(stop_signal) << ": " << e.what() << std::endl;
-        return tamp::kExitInterrupted;
-      }
-      return 0;
-    }
-    if (*sweep) return sweep_main(sweep_grid, sweep_dir, sweep_shard, sweep_opt, sweep_mpi, sweep_dry);
-    if (*fit) {
-      if (*fit_cu_f) fit_opt.cu_f = cu_f;
-      if (*fit_cu_c) fit_opt.cu_c = cu_c;
-      if (no_holdout) fit_opt.holdout.clear();
-      return fit_main(fit_inputs, fit_out, fit_opt);
-    }
-    if (*predict) {
-      const tamp::CuModel m = predict_fit.empty() ? tamp::cu_model_paper(printed) : tamp::cu_model_from_fit(predict_fit);
-      std::cout << tamp::predict_g0(m, p_psr, p_fc, p_cn, p_sigma0, p_gp).dump() << std::endl;
-      return 0;
-    }
-    if (*info) {
-      nlohmann::json j = tamp::result_summary(info_path);
-      if (info_json) {
-        std::cout << j.dump() << std::endl;
-      } else {
-        for (auto& [k, v] : j.items()) std::cout << k << " = " << v.dump() << "\n";
-      }
-      return 0;
-    }
-    if (*bench) {
-      bo.multilevel = !single_grid;
-      return bench_scene_main(bench_path, bo, bench_json);
+    if (*run.app) return run_main(run);
+    if (*sweep.app)
+      return sweep_main(sweep.grid, sweep.dir, sweep.shard, sweep.opt, sweep.mpi, sweep.dry_run);
+    if (*fit.app) return fit_main(fit.inputs, fit.out, fit_options(fit));
+    if (*predict.app) return predict_main(predict);
+    if (*info.app) return info_main(info);
+    if (*bench.app) {
+      bench.opt.multilevel = !bench.single_grid;
+      return bench_scene_main(bench.path, bench.opt, bench.json);
     }
   } catch (const std::exception& e) {
     std::cerr << "tamp: " << e.what() << std::endl;
