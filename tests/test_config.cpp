@@ -174,6 +174,10 @@ TEST(Config, UnknownKeysAndSections) {
                  {"bad.toml: probe.relax_steps: unknown key"});
   expect_message(parse_error("[prep]\nx = 1\n"), {"bad.toml: prep: unknown section"});
   expect_message(parse_error("particles = 10\n"), {"bad.toml: particles: unknown key"});
+  // A sweep grid where a run config belongs says so; a lone base key is only unknown.
+  expect_message(parse_error("base = \"b.toml\"\n[grid]\nsample.seed = [1, 2]\n"),
+                 {"bad.toml: base: this is a sweep grid, not a run config"});
+  expect_message(parse_error("base = \"b.toml\"\n"), {"bad.toml: base: unknown key"});
   expect_message(parse_error("sample = 3\n"), {"bad.toml: sample: expected a table, got integer"});
   expect_message(parse_error("[sample.extra]\nx = 1\n"), {"bad.toml: sample.extra: unknown key"});
   // The first problem in the file is the one reported.
@@ -539,6 +543,35 @@ TEST_F(ConfigFiles, SweepGridErrors) {
   expect_message(grid_error(base + "[runs]\nx = 1\n"), {"grid.toml: runs: unknown section"});
   expect_message(grid_error(base + "jobs = 4\n"), {"grid.toml: jobs: unknown key"});
   expect_message(grid_error(base + "[grid\n"), {"grid.toml:2: TOML syntax error:"});
+}
+
+// Every config the repository ships loads: each run config as it is, each sweep grid in every
+// run it expands to (its base with the run's overrides). A key renamed in the schema, a value
+// out of range or a grid whose base is itself a grid fails here, not in a user's first run.
+TEST(ShippedConfigs, EveryRunConfigAndEveryGridRunLoads) {
+  int runs = 0, grids = 0;
+  for (const auto& e : fs::recursive_directory_iterator(std::string(TAMP_SOURCE_DIR) + "/configs")) {
+    if (e.path().extension() != ".toml") continue;
+    std::ifstream in(e.path());
+    std::stringstream text;
+    text << in.rdbuf();
+    const bool grid = ("\n" + text.str()).find("\n[grid]") != std::string::npos;
+    SCOPED_TRACE(e.path().string());
+    try {
+      if (!grid) {
+        load_config(e.path().string());
+        ++runs;
+        continue;
+      }
+      const SweepGrid g = load_sweep_grid(e.path().string());
+      for (const auto& overrides : expand_grid(g)) load_config(g.base_path, overrides);
+      ++grids;
+    } catch (const ConfigError& err) {
+      ADD_FAILURE() << err.what();
+    }
+  }
+  EXPECT_GE(runs, 8);
+  EXPECT_GE(grids, 30);
 }
 
 }  // namespace

@@ -388,6 +388,10 @@ void apply_override(Config& c, const std::string& item) {
 
 void apply_document(Config& c, const toml::value& doc, const std::string& source) {
   for (const auto& [section, table] : in_file_order(doc)) {
+    // A sweep grid given where a run config belongs (tamp run, or a grid's base).
+    if (section == "base" && doc.contains("grid"))
+      fail(source, section, "this is a sweep grid, not a run config (`tamp sweep` runs it; a "
+                            "grid's base must be a run config)");
     if (!is_section(section))
       fail(source, section, table->is_table() ? "unknown section" : "unknown key");
     if (!table->is_table()) fail(source, section, "expected a table, got " + type_name(*table));
