@@ -117,13 +117,13 @@ TEST(MemoryRefusal, TooManyParticles) {
 }
 
 TEST(MemoryRefusal, RevSampleNamesItsCount) {
-  // PSR 9, FC 30 %: a box of 11.5 d50 at solid fraction 0.75 holds 444 303 spheres.
+  // PSR 9, FC 30 %: a box of 11.5 d50 at solid fraction 0.82 holds 485 771 spheres.
   const fs::path cfg = write_scratch(
       "rev.toml", "[sample]\nparticles = \"rev\"\npsr = 9.0\nfines_content = 0.3\n");
   const fs::path out = scratch() / "rev.h5";
   const auto r = run_tamp("run " + cfg.string() + " -o " + out.string(), "TAMP_MEMORY_LIMIT=100M ");
   expect_refusal(r, cfg, out,
-                 {"sample.particles = \"rev\" (N = 444303 for a box of 5.8 d_max and 11.5 d50) "
+                 {"sample.particles = \"rev\" (N = 485771 for a box of 5.8 d_max and 11.5 d50) "
                   "needs about ",
                   "(TAMP_MEMORY_LIMIT=100M); give sample.particles a count that fits"});
 }

@@ -45,8 +45,9 @@ struct SampleConfig {
   double initial_solid_fraction = 0.35;  // of the generated cloud, in (0, 0.74)
   // Representative sample: the prepared box's shortest edge over the largest diameter and over
   // d50 (the run warns below them; "rev" sizes the sample to meet them), and the solid fraction
-  // assumed for the prepared sample when sizing it, in (0, 1).
-  double rev_box_dmax = 5.8, rev_box_d50 = 11.5, rev_solid_fraction = 0.75;
+  // assumed for the prepared sample when sizing it, in (0, 1): above the densest sample measured
+  // (0.736), so that the shortest edge, up to 1.3 % below the box's mean edge, meets them too.
+  double rev_box_dmax = 5.8, rev_box_d50 = 11.5, rev_solid_fraction = 0.82;
   bool operator==(const SampleConfig&) const = default;
 };
 
