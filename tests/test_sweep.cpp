@@ -113,7 +113,9 @@ void expect_same_sweep(const fs::path& ref, const fs::path& dir) {
   EXPECT_EQ(files_with(dir, ".h5"), kSmallNames);
   EXPECT_TRUE(files_with(dir, ".failed.json").empty());
   EXPECT_TRUE(files_with(dir, ".tmp").empty());
+  EXPECT_FALSE(fs::exists(dir / "summary_partial.csv"));  // summary.csv replaced it
   const auto m = nlohmann::json::parse(slurp(dir / "manifest.json"));
+  EXPECT_TRUE(m["summary_partial"].is_null());
   EXPECT_EQ(m["runs_total"], 4);
   EXPECT_EQ(m["runs_done"], 4);
   ASSERT_EQ(m["runs"].size(), 4u);
@@ -609,7 +611,15 @@ TEST(SweepRun, FailedRunRecordedAndRetriedOthersKept) {
   EXPECT_EQ(files_with(dir, ".h5"), std::set<std::string>{"max_steps=2000000"});
   EXPECT_EQ(files_with(dir, ".failed.json"), std::set<std::string>{"max_steps=10"});
   EXPECT_FALSE(fs::exists(dir / "summary.csv"));
+  // The run that finished is in the partial summary, the failed one is not.
+  const auto partial = read_csv(dir / "summary_partial.csv");
+  ASSERT_EQ(partial.size(), 1u);
+  EXPECT_EQ(partial[0].at("prepare.max_steps"), "2000000");
+  EXPECT_FALSE(partial[0].at("G0").empty());
+  EXPECT_NE(r.err.find("summary_partial.csv has the runs done"), std::string::npos) << r.err;
   auto m = nlohmann::json::parse(slurp(dir / "manifest.json"));
+  EXPECT_EQ(m["summary_partial"], "summary_partial.csv");
+  EXPECT_TRUE(m["summary"].is_null());
   EXPECT_EQ(m["runs_failed"], 1);
   EXPECT_EQ(m["runs"][0]["status"], "failed");
   EXPECT_NE(m["runs"][0]["error"].get<std::string>().find("max_steps"), std::string::npos)

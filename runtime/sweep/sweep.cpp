@@ -318,17 +318,19 @@ void SweepRecord::update() {
   const bool complete = done_.size() == plan_.runs.size();
   // The summary first, so that the manifest names it only once it is there.
   const std::string summary = (fs::path(plan_.dir) / "summary.csv").string();
+  // The runs done so far, for a grid that takes weeks; summary.csv replaces it at the end.
+  const std::string partial = (fs::path(plan_.dir) / "summary_partial.csv").string();
+  const bool partial_rows = !complete && !done_.empty();
   std::string summary_error;
-  if (!complete) {
-    // Under the lock and with results only ever added, an incomplete view is the newest one:
-    // a summary left from another grid in this DIR would be stale.
-    fs::remove(summary);
-  } else {
-    try {
-      write_shared(summary, summary_csv());
-    } catch (const std::runtime_error& e) {
-      summary_error = e.what();
-    }
+  // Under the lock and with results only ever added, this view is the newest one: a summary
+  // left from another grid in this DIR would be stale.
+  if (!complete) fs::remove(summary);
+  if (!partial_rows) fs::remove(partial);
+  try {
+    if (complete) write_shared(summary, summary_csv());
+    if (partial_rows) write_shared(partial, summary_csv());
+  } catch (const std::runtime_error& e) {
+    summary_error = e.what();
   }
   nlohmann::ordered_json m;
   m["grid"] = plan_.grid_path;
@@ -342,6 +344,9 @@ void SweepRecord::update() {
   m["runs_pending"] = plan_.runs.size() - done_.size() - n_failed - n_interrupted;
   m["summary"] = complete && summary_error.empty() ? nlohmann::ordered_json("summary.csv")
                                                     : nlohmann::ordered_json(nullptr);
+  m["summary_partial"] = partial_rows && summary_error.empty()
+                             ? nlohmann::ordered_json("summary_partial.csv")
+                             : nlohmann::ordered_json(nullptr);
   m["runs"] = std::move(runs);
   write_shared((fs::path(plan_.dir) / "manifest.json").string(), m.dump(2) + "\n");
   if (!summary_error.empty()) throw std::runtime_error(summary_error);
@@ -400,7 +405,9 @@ std::string SweepRecord::totals() const {
   return std::to_string(n_done()) + " of " + std::to_string(plan_.runs.size()) + " runs done, " +
          std::to_string(n_failed()) + " failed" +
          (n_interrupted() ? ", " + std::to_string(n_interrupted()) + " interrupted" : "") + "; " +
-         (n_done() == plan_.runs.size() ? "wrote summary.csv" : "summary.csv waits for the rest");
+         (n_done() == plan_.runs.size() ? "wrote summary.csv"
+          : n_done() > 0 ? "summary.csv waits for the rest (summary_partial.csv has the runs done)"
+                         : "summary.csv waits for the rest");
 }
 
 std::vector<std::size_t> runs_to_do(const SweepPlan& plan, const SweepRecord& record,
