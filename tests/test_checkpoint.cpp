@@ -243,6 +243,15 @@ TEST(StateIO, CheckpointKeysAreValidatedAndDifferencesNamed) {
             (std::vector<std::string>{"sample.seed (1 vs 7)",
                                       "prepare.method (\"fire\" vs \"dynamic\")",
                                       "output.checkpoint_steps (0 vs 10)"}));
+  // The assumed solid fraction of a "rev" sample is a difference only where a sample is "rev".
+  const tamp::Config c = tamp::parse_config("[sample]\nrev_solid_fraction = 0.7\n", "c.toml");
+  EXPECT_TRUE(tamp::differing_keys(a, c).empty());
+  const tamp::Config rev = tamp::parse_config("[sample]\nparticles = \"rev\"\n", "r.toml");
+  const tamp::Config rev_c = tamp::parse_config(
+      "[sample]\nparticles = \"rev\"\nrev_solid_fraction = 0.7\n", "rc.toml");
+  EXPECT_EQ(tamp::differing_keys(rev, rev_c),
+            std::vector<std::string>{"sample.rev_solid_fraction (0.82 vs 0.7)"});
+  EXPECT_EQ(tamp::differing_keys(a, rev_c).size(), 2u);  // particles, rev_solid_fraction
 }
 
 // ---- resume equals uninterrupted ---------------------------------------------------------------

@@ -454,7 +454,11 @@ std::string config_to_toml(const Config& config) {
 std::vector<std::string> differing_keys(const Config& a, const Config& b) {
   Config ca = a, cb = b;  // the schema's field accessors take a mutable Config
   std::vector<std::string> out;
+  // The assumed solid fraction sizes a "rev" sample and nothing else: between two samples of
+  // given counts it makes no difference (so a default change does not disown their results).
+  const bool counts = a.sample.particles != kRevParticles && b.sample.particles != kRevParticles;
   for (const Key& key : schema()) {
+    if (counts && key.section == "sample" && key.name == "rev_solid_fraction") continue;
     const std::string va = field_literal(key, ca), vb = field_literal(key, cb);
     if (va != vb)
       out.push_back(std::string(key.section) + "." + std::string(key.name) + " (" + va + " vs " +
