@@ -229,16 +229,17 @@ void BM_Reductions(benchmark::State& st) {
       case 0: sink += unbalanced_ratio(s); break;
       case 1: sink += love_weber_stress(s, false)[2][2]; break;
       case 2: sink += static_cast<double>(count_contacts(s)); break;
-      default: sink += kinetic_energy(s); break;
+      case 3: sink += kinetic_energy(s); break;
+      default: sink += love_weber_normal_stresses(s)[2]; break;
     }
     benchmark::DoNotOptimize(sink);
   }
   static const char* names[] = {"unbalanced_ratio", "love_weber_stress", "count_contacts",
-                                "kinetic_energy"};
+                                "kinetic_energy", "love_weber_normal_stresses"};
   st.SetLabel(names[which]);
   st.SetItemsProcessed(st.iterations() * (which == 3 ? s.ps.n : s.list.size()));
 }
-BENCHMARK(BM_Reductions)->ArgName("kind")->DenseRange(0, 3)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Reductions)->ArgName("kind")->DenseRange(0, 4)->Unit(benchmark::kMicrosecond);
 
 // Cell-order reorder of the particle store (every 10th rebuild): order, then permute every array.
 void BM_Reorder(benchmark::State& st) {

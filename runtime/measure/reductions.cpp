@@ -1,6 +1,7 @@
 #include "runtime/measure/reductions.hpp"
 
 #include <cmath>
+#include <type_traits>
 
 #include "kernels/contact_law.hpp"
 #include "kernels/parallel.hpp"
@@ -98,18 +99,37 @@ double unbalanced_ratio(const Scene& s) {
   return (net / ps.n) / mean_contact;
 }
 
-Mat3 love_weber_stress(const Scene& s, bool include_walls) {
-  const PairState& st = s.state;
+namespace {
+// The contact part of V times the Love-Weber stress: all nine components, or the diagonal only
+// (three sums instead of nine; each component is summed in the same blocks and order either
+// way, so the diagonal is the same to the bit).
+template <bool Diagonal>
+auto contact_virial(const Scene& s) {
+  using Sum = std::conditional_t<Diagonal, Sum3, Sum9>;
   const MinImage box(s.domain);
-  Sum9 t = block_sum<Sum9>(s.list.size(), [&](std::int64_t p) {
-    Sum9 r;
-    if (st.fn[p] <= 0.0) return r;
-    const std::array<double, 3> l = pair_branch(s, box, p);
-    const double f[3] = {-st.fx[p], -st.fy[p], -st.fz[p]};  // force on j
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) r.m[3 * a + b] = f[a] * l[b];
+  // Raw pointers: through the Scene the loop reloads every vector's data each pair.
+  const double *fn = s.state.fn.data(), *fx = s.state.fx.data(), *fy = s.state.fy.data(),
+               *fz = s.state.fz.data();
+  const double *x = s.ps.x.data(), *y = s.ps.y.data(), *z = s.ps.z.data();
+  const std::int32_t *pi = s.list.pair_i.data(), *pj = s.list.pair_j.data();
+  return block_sum<Sum>(s.list.size(), [=](std::int64_t p) {
+    Sum r;
+    if (fn[p] <= 0.0) return r;
+    const std::array<double, 3> l = pair_branch(x, y, z, pi[p], pj[p], box);
+    const double f[3] = {-fx[p], -fy[p], -fz[p]};  // force on j
+    if constexpr (Diagonal) {
+      r.a = f[0] * l[0], r.b = f[1] * l[1], r.c = f[2] * l[2];
+    } else {
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) r.m[3 * a + b] = f[a] * l[b];
+    }
     return r;
   });
+}
+}  // namespace
+
+Mat3 love_weber_stress(const Scene& s, bool include_walls) {
+  Sum9 t = contact_virial<false>(s);
   if (include_walls && s.has_walls) {
     Sum9 w = block_sum<Sum9>(static_cast<std::int64_t>(s.wall_fn.size()), [&](std::int64_t k) {
       Sum9 r;
@@ -125,6 +145,12 @@ Mat3 love_weber_stress(const Scene& s, bool include_walls) {
   for (int a = 0; a < 3; ++a)
     for (int b = 0; b < 3; ++b) out[a][b] = t.m[3 * a + b] / v;
   return out;
+}
+
+std::array<double, 3> love_weber_normal_stresses(const Scene& s) {
+  const Sum3 t = contact_virial<true>(s);
+  const double v = s.volume();
+  return {t.a / v, t.b / v, t.c / v};
 }
 
 std::array<double, 6> wall_forces_total(const Scene& s) {

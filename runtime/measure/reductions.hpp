@@ -19,6 +19,9 @@ double elastic_energy(const Scene& s);        // J, Hertz normal (+ tangential s
 double unbalanced_ratio(const Scene& s);
 // Love-Weber stress, compression positive, Pa: (1/V) sum over contacts of f (x) branch.
 Mat3 love_weber_stress(const Scene& s, bool include_walls);
+// Its diagonal without the walls, equal to the bit to love_weber_stress(s, false)[a][a] in a
+// third of the sums (FIRE's cell forces, every step).
+std::array<double, 3> love_weber_normal_stresses(const Scene& s);
 // Normal force on each wall from the particles, N (positive: pushed outwards).
 std::array<double, 6> wall_forces_total(const Scene& s);
 // The terms of that sum, candidate by candidate (k in [0, wall_cand.size())), for a caller's

@@ -174,13 +174,18 @@ struct Scene {
   void for_each_device_array(F&& f);
 };
 
-// Branch vector of list pair p, from its first member to its second (minimum image in a
-// periodic cell), m.
+// Branch vector from sphere i to sphere j (minimum image in a periodic cell), m; on raw
+// arrays, for loops that would otherwise reload each vector's data every pair.
+inline std::array<double, 3> pair_branch(const double* x, const double* y, const double* z,
+                                         std::int32_t i, std::int32_t j, const MinImage& box) {
+  return {min_image(x[j] - x[i], box.lx, box.px), min_image(y[j] - y[i], box.ly, box.py),
+          min_image(z[j] - z[i], box.lz, box.pz)};
+}
+
+// The branch vector of list pair p, from its first member to its second.
 inline std::array<double, 3> pair_branch(const Scene& s, const MinImage& box, std::int64_t p) {
-  const ParticleStore& ps = s.ps;
-  const std::int32_t i = s.list.pair_i[p], j = s.list.pair_j[p];
-  return {min_image(ps.x[j] - ps.x[i], box.lx, box.px), min_image(ps.y[j] - ps.y[i], box.ly, box.py),
-          min_image(ps.z[j] - ps.z[i], box.lz, box.pz)};
+  return pair_branch(s.ps.x.data(), s.ps.y.data(), s.ps.z.data(), s.list.pair_i[p],
+                     s.list.pair_j[p], box);
 }
 
 }  // namespace tamp

@@ -11,10 +11,9 @@ namespace tamp {
 double max_stress_error(const Scene& s, double target, const std::array<bool, 6>& which) {
   double e = 0.0;
   if (s.periodic_cell()) {
-    const Mat3 lw = love_weber_stress(s, false);
+    const std::array<double, 3> lw = love_weber_normal_stresses(s);
     for (int a = 0; a < 3; ++a)
-      if (which[2 * a] || which[2 * a + 1])
-        e = std::max(e, std::fabs(lw[a][a] - target) / target);
+      if (which[2 * a] || which[2 * a + 1]) e = std::max(e, std::fabs(lw[a] - target) / target);
     return e;
   }
   const auto sig = wall_stresses(s);

@@ -75,9 +75,9 @@ Power fire_power(const Scene& s, double sigma0, const std::array<double, 6>& wv,
   };
   Power acc;
   if (cell) {
-    const Mat3 lw = love_weber_stress(s, false);
+    const std::array<double, 3> lw = love_weber_normal_stresses(s);
     const double V = s.volume();
-    for (int a = 0; a < 3; ++a) gw[a] = V / s.domain.length[a] * (lw[a][a] - sigma0);
+    for (int a = 0; a < 3; ++a) gw[a] = V / s.domain.length[a] * (lw[a] - sigma0);
     acc = block_sum<Power>(n, acc_terms);
   } else {
     // The walls' forces and the particles' power in one region (each sum to the bit).
