@@ -87,8 +87,8 @@ TEST(MemoryLimit, FromMeminfoCgroupsAndEnvironment) {
 TEST(MemoryEstimate, ScalesWithParticlesPairsAndCheckpoints) {
   const RunMemory a = run_memory(1000000, 4.5, false), b = run_memory(2000000, 4.5, false);
   EXPECT_NEAR((b.total() - a.total()) / 1e6, a.scene / 1e6 + a.transient / 1e6, 1e-6);
-  // The checkpoint image, its write copy and the copy's growth come on top of the scene.
-  EXPECT_DOUBLE_EQ(run_memory(1000000, 4.5, true).transient, 3.0 * a.scene);
+  // The checkpoint's records, as large as the scene, come on top of it.
+  EXPECT_DOUBLE_EQ(run_memory(1000000, 4.5, true).transient, std::max(a.transient, a.scene));
   // The automatic skin (0.1 of the smallest diameter) gives the base density; a skin of one
   // diameter (2 / 1.1)^3 times it; never more than every other particle.
   EXPECT_DOUBLE_EQ(pair_list_density(100000, 1e-3, 1e-4), 4.5);

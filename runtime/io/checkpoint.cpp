@@ -15,8 +15,9 @@ constexpr std::uint32_t kVersion = 1;
 constexpr std::size_t kHeader = sizeof kMagic + 2 * sizeof(std::uint32_t);
 
 // FNV-1a, 64 bit: detects truncation and flipped bytes; not a defence against tampering.
-std::uint64_t fnv1a(const char* p, std::size_t n) {
-  std::uint64_t h = 14695981039346656037ull;
+// h: the hash of the bytes before these, for a file hashed in parts.
+constexpr std::uint64_t kFnvBasis = 14695981039346656037ull;
+std::uint64_t fnv1a(const char* p, std::size_t n, std::uint64_t h = kFnvBasis) {
   for (std::size_t i = 0; i < n; ++i) {
     h ^= static_cast<unsigned char>(p[i]);
     h *= 1099511628211ull;
@@ -59,12 +60,15 @@ void StateIO::field(const std::string& name, void* data, std::size_t element_siz
 
 void StateIO::put(const std::string& name, const void* data, std::size_t element_size,
                   std::size_t count) {
-  if (bytes_.empty()) bytes_.assign(kHeader, '\0');
-  append(bytes_, static_cast<std::uint32_t>(name.size()));
-  bytes_ += name;
-  append(bytes_, static_cast<std::uint32_t>(element_size));
-  append(bytes_, static_cast<std::uint64_t>(count));
-  bytes_.append(static_cast<const char*>(data), element_size * count);
+  // Each record in an allocation of its own size: one string of the whole state would grow by
+  // doubling and need a copy at write, up to three times the state at once.
+  std::string& r = records_out_.emplace_back();
+  r.reserve(2 * sizeof(std::uint32_t) + sizeof(std::uint64_t) + name.size() + element_size * count);
+  append(r, static_cast<std::uint32_t>(name.size()));
+  r += name;
+  append(r, static_cast<std::uint32_t>(element_size));
+  append(r, static_cast<std::uint64_t>(count));
+  r.append(static_cast<const char*>(data), element_size * count);
   ++records_;
 }
 
@@ -80,12 +84,19 @@ const StateIO::Record& StateIO::get(const std::string& name, std::size_t element
 }
 
 void StateIO::write(const std::string& path) const {
-  std::string image = bytes_.empty() ? std::string(kHeader, '\0') : bytes_;
-  std::memcpy(image.data(), kMagic, sizeof kMagic);
-  std::memcpy(image.data() + sizeof kMagic, &kVersion, sizeof kVersion);
-  std::memcpy(image.data() + sizeof kMagic + sizeof kVersion, &records_, sizeof records_);
-  append(image, fnv1a(image.data(), image.size()));
-  write_file_atomically(path, image);
+  std::string header(kMagic, sizeof kMagic);
+  append(header, kVersion);
+  append(header, records_);
+  std::vector<std::string_view> parts{header};
+  std::uint64_t h = fnv1a(header.data(), header.size());
+  for (const std::string& r : records_out_) {
+    parts.emplace_back(r);
+    h = fnv1a(r.data(), r.size(), h);
+  }
+  std::string checksum;
+  append(checksum, h);
+  parts.emplace_back(checksum);
+  write_file_atomically(path, parts);
 }
 
 StateIO StateIO::load(const std::string& path) {

@@ -65,7 +65,8 @@ class StateIO {
 
   bool saving_ = true;
   std::string path_;       // the file loaded, for messages
-  std::string bytes_;      // the file image: header, then records as written
+  std::string bytes_;      // loading: the file image
+  std::vector<std::string> records_out_;  // saving: each record as it is written
   std::uint32_t records_ = 0;
   std::map<std::string, Record> index_;  // loading: where each record lies
 };

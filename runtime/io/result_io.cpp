@@ -480,15 +480,22 @@ void sync_file(const std::string& name) {
   if (rc != 0) fail_os("cannot sync " + name, error);
 }
 
-void write_text_file(const std::string& name, const std::string& text) {
+void write_text_file(const std::string& name, const std::vector<std::string_view>& parts) {
   std::FILE* f = std::fopen(name.c_str(), "wb");
   if (!f) fail_os("cannot create " + name);
   // A full disk shows in fwrite or, for the buffered tail, only in fclose.
   errno = 0;
-  int error = std::fwrite(text.data(), 1, text.size(), f) == text.size() ? 0 : errno ? errno : EIO;
+  int error = 0;
+  for (const std::string_view part : parts)
+    if (error == 0 && std::fwrite(part.data(), 1, part.size(), f) != part.size())
+      error = errno ? errno : EIO;
   if (std::fclose(f) != 0 && error == 0) error = errno;
   if (error != 0) fail_os("cannot write " + name, error);
   sync_file(name);
+}
+
+void write_text_file(const std::string& name, const std::string& text) {
+  write_text_file(name, std::vector<std::string_view>{text});
 }
 
 void rename_into_place(const std::string& from, const std::string& to) {
@@ -985,9 +992,14 @@ void write_result(const std::string& path, const ResultData& r) {
 
 void write_file_atomically(const std::string& path, const std::string& bytes,
                            const std::string& tmp_path) {
+  write_file_atomically(path, std::vector<std::string_view>{bytes}, tmp_path);
+}
+
+void write_file_atomically(const std::string& path, const std::vector<std::string_view>& parts,
+                           const std::string& tmp_path) {
   const std::string tmp = tmp_path.empty() ? path + ".tmp" : tmp_path;
   try {
-    write_text_file(tmp, bytes);
+    write_text_file(tmp, parts);
     rename_into_place(tmp, path);
     sync_directory(fs::path(path).parent_path());
   } catch (const std::runtime_error& e) {

@@ -19,6 +19,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -57,6 +58,9 @@ void write_result(const std::string& path, const ResultData& r);
 // every moment either its previous content or the new one. TMP empty: PATH.tmp; writers that
 // may race on one PATH pass one unique to each. Throws "PATH: problem", leaving no TMP.
 void write_file_atomically(const std::string& path, const std::string& bytes,
+                           const std::string& tmp = "");
+// The same for a file written as consecutive PARTS, without joining them in memory first.
+void write_file_atomically(const std::string& path, const std::vector<std::string_view>& parts,
                            const std::string& tmp = "");
 
 // Refuses, before any computation, an output PATH that could not be written: creates and

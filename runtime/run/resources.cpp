@@ -215,9 +215,10 @@ RunMemory run_memory(std::int64_t n, double pairs_per_particle, bool checkpoints
   const double rebuild = np * kRebuildParticle + pairs * kRebuildPair;
   const double generation = np * kGenerationParticle;
   const double result = np * kResultParticle + pairs * kResultPair;
-  // StateIO's image of the scene, the copy its write() makes, and that copy's reallocation when
-  // the checksum is appended (measured: 1.0 kB per particle on top of a 0.3 kB frictionless one).
-  const double checkpoint = checkpoints ? 3.0 * m.scene : 0.0;
+  // StateIO's records of the scene, one allocation each (measured at 64 000 spheres, PSR 3,
+  // frictionless: 0.28 kB per particle on top of the run's 0.59 kB; written from an image of
+  // the whole state, copied at write, it was 0.94 kB).
+  const double checkpoint = checkpoints ? 1.0 * m.scene : 0.0;
   m.transient = std::max({rebuild, generation, result, checkpoint});
   return m;
 }
