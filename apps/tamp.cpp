@@ -214,8 +214,9 @@ int run_main(RunCommand& c) {
     // Results do not depend on the thread count.
     const int cores = omp_get_max_threads(), free = tamp::free_cores();
     if (free < cores)
-      std::fprintf(stderr, "tamp: %d of %d cores busy: running on %d thread%s (--threads N "
-                   "sets the count)\n", cores - free, cores, free, free == 1 ? "" : "s");
+      c.opt.start_notice = std::to_string(cores - free) + " of " + std::to_string(cores) +
+                           " cores busy: running on " + std::to_string(free) + " thread" +
+                           (free == 1 ? "" : "s") + " (--threads N sets the count)";
     c.opt.threads = free;
   }
   tamp::Config cfg = tamp::load_config(c.config, c.set);

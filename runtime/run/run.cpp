@@ -560,6 +560,7 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
   const std::string ckpt = checked_checkpoint_path(out_path);
   RunState r;
   start_or_resume(cfg, ckpt, opt.resume, r, stages);
+  if (!opt.start_notice.empty()) std::fprintf(stderr, "tamp: %s\n", opt.start_notice.c_str());
   Progress progress(cfg.output.progress);
   Checkpoints checkpoints(cfg, opt, ckpt, r, stages, clock);
   for (; r.stage < stages.size(); ++r.stage) {

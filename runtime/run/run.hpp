@@ -21,6 +21,9 @@ struct RunOptions {
   const volatile std::sig_atomic_t* stop = nullptr;
   // Stop likewise at the first step boundary with step count >= this (tests); < 0: never.
   long stop_at_step = -1;
+  // A line for stderr once every input has been checked and the run begins (the app's note on
+  // busy cores): a refused run prints only its error.
+  std::string start_notice;
 };
 
 // A run stopped on request at a step boundary; its checkpoint is written and complete.
