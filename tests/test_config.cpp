@@ -513,7 +513,7 @@ TEST_F(ConfigFiles, SweepGridDottedKeysAndLiterals) {
   EXPECT_EQ(c.sample.size_range[0], 1.0);
   EXPECT_EQ(c.sample.boundary, "periodic");
   // No axes: one run with the fixed overrides.
-  EXPECT_EQ(expand_grid(SweepGrid{"b", {"sample.seed=1"}, {}}).size(), 1u);
+  EXPECT_EQ(expand_grid(SweepGrid{"b", {"sample.seed=1"}, {}, {}, 0}).size(), 1u);
 }
 
 TEST_F(ConfigFiles, SweepGridErrors) {
@@ -543,6 +543,42 @@ TEST_F(ConfigFiles, SweepGridErrors) {
   expect_message(grid_error(base + "[runs]\nx = 1\n"), {"grid.toml: runs: unknown section"});
   expect_message(grid_error(base + "jobs = 4\n"), {"grid.toml: jobs: unknown key"});
   expect_message(grid_error(base + "[grid\n"), {"grid.toml:2: TOML syntax error:"});
+  // [more_seeds]: seeds added where the [grid] seeds' G0 spread.
+  const std::string seeds = base + "[grid]\n\"sample.psr\" = [2.0]\n\"sample.seed\" = [1, 2]\n";
+  const SweepGrid ok = [&] {
+    write_file(dir / "grid.toml",
+               seeds + "[more_seeds]\n\"sample.seed\" = [4, 3]\ng0_spread = 0.05\n");
+    return load_sweep_grid((dir / "grid.toml").string());
+  }();
+  EXPECT_EQ(ok.more_seeds, (std::vector<std::string>{"4", "3"}));
+  EXPECT_EQ(ok.g0_spread, 0.05);
+  EXPECT_EQ(expand_grid(ok).size(), 2u);  // the [grid]'s runs only
+  expect_message(grid_error(seeds + "[more_seeds]\ng0_spread = 0.05\n"),
+                 {"grid.toml: more_seeds.sample.seed: missing"});
+  expect_message(grid_error(seeds + "[more_seeds]\n\"sample.seed\" = [3]\n"),
+                 {"grid.toml: more_seeds.g0_spread: missing"});
+  expect_message(grid_error(seeds + "[more_seeds]\n\"sample.seed\" = [3]\ng0_spread = 0\n"),
+                 {"grid.toml: more_seeds.g0_spread: must be > 0, got 0"});
+  expect_message(grid_error(seeds + "[more_seeds]\n\"sample.seed\" = [3]\ng0_spread = \"5 %\"\n"),
+                 {"grid.toml: more_seeds.g0_spread: expected a number, got string"});
+  expect_message(grid_error(seeds + "[more_seeds]\n\"sample.seed\" = []\ng0_spread = 0.05\n"),
+                 {"grid.toml: more_seeds.sample.seed: expected a non-empty list of seeds"});
+  expect_message(grid_error(seeds + "[more_seeds]\n\"sample.seed\" = [2.5]\ng0_spread = 0.05\n"),
+                 {"grid.toml: more_seeds.sample.seed: expected an integer, got float"});
+  expect_message(grid_error(seeds + "[more_seeds]\n\"sample.seed\" = [2]\ng0_spread = 0.05\n"),
+                 {"grid.toml: more_seeds.sample.seed: seed 2 given twice"});
+  expect_message(grid_error(seeds + "[more_seeds]\n\"sample.seed\" = [3, 3]\ng0_spread = 0.05\n"),
+                 {"grid.toml: more_seeds.sample.seed: seed 3 given twice"});
+  expect_message(grid_error(seeds + "[more_seeds]\n\"sample.psr\" = [3.0]\ng0_spread = 0.05\n"),
+                 {"grid.toml: more_seeds.sample.psr: unknown key"});
+  expect_message(grid_error(base + "more_seeds = 3\n[grid]\n\"sample.seed\" = [1, 2]\n"),
+                 {"grid.toml: more_seeds: expected a table, got integer"});
+  expect_message(grid_error(base + "[grid]\n\"sample.seed\" = [1]\n[more_seeds]\n"
+                                   "\"sample.seed\" = [3]\ng0_spread = 0.05\n"),
+                 {"grid.toml: more_seeds: needs at least two seeds in grid.\"sample.seed\""});
+  expect_message(grid_error(base + "[grid]\n\"sample.psr\" = [2.0, 3.0]\n[more_seeds]\n"
+                                   "\"sample.seed\" = [3]\ng0_spread = 0.05\n"),
+                 {"grid.toml: more_seeds: needs at least two seeds"});
 }
 
 // Every config the repository ships loads: each run config as it is, each sweep grid in every

@@ -10,6 +10,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -24,6 +26,7 @@
 #include <thread>
 #include <vector>
 
+#include "runtime/io/result_io.hpp"
 #include "runtime/run/run.hpp"
 #include "runtime/sweep/sweep.hpp"
 
@@ -645,4 +648,163 @@ TEST(SweepRun, FailedRunRecordedAndRetriedOthersKept) {
       << r.err;
   EXPECT_EQ(lines(r.err), 1) << r.err;
   EXPECT_EQ(fs::last_write_time(dir / "max_steps=2000000.h5"), kept);
+}
+
+// [more_seeds]: a seed run at a point only where its [grid] seeds' G0 spread.
+TEST(SweepMoreSeeds, SpreadOfTheSeedsG0) {
+  EXPECT_EQ(seed_spread({200e6, 210e6}), 10e6 / 205e6);
+  EXPECT_EQ(seed_spread({210e6, 200e6, 205e6}), 10e6 / 205e6);
+  EXPECT_EQ(seed_spread({-1.0, 3.0}), 4.0);  // |mean|: tiny test samples can give G0 < 0
+  EXPECT_EQ(seed_spread({5.0, 5.0}), 0.0);
+  EXPECT_TRUE(std::isinf(seed_spread({1.0, -1.0})));  // mean 0: cannot tell
+  EXPECT_TRUE(std::isinf(seed_spread({1.0, std::nan("")})));
+}
+
+TEST(SweepMoreSeeds, EachPointGetsItsSeedsAfterTheGridsRuns) {
+  const fs::path grid = write("paper_more.toml", slurp(paper_grid()) +
+                                                     "[more_seeds]\n\"sample.seed\" = [3, 4]\n"
+                                                     "g0_spread = 0.05\n");
+  const SweepPlan p = plan_sweep(grid.string(), "");
+  const SweepPlan plain = plan_sweep(paper_grid().string(), "");
+  ASSERT_EQ(p.runs.size(), 110u + 55u * 2u);
+  EXPECT_EQ(p.g0_spread, 0.05);
+  for (std::size_t i = 0; i < 110; ++i) {  // the [grid]'s runs are unchanged
+    EXPECT_EQ(p.runs[i].name, plain.runs[i].name);
+    EXPECT_EQ(p.runs[i].config_text, plain.runs[i].config_text);
+    EXPECT_TRUE(p.runs[i].point_seeds.empty());
+  }
+  EXPECT_EQ(p.runs[110].name, "psr=2.0_fines_content=0.0_seed=3");
+  EXPECT_EQ(p.runs[111].name, "psr=2.0_fines_content=0.0_seed=4");
+  EXPECT_EQ(p.runs[112].name, "psr=2.0_fines_content=0.1_seed=3");
+  EXPECT_EQ(p.runs[110].point_seeds, (std::vector<std::size_t>{0, 1}));
+  EXPECT_EQ(p.runs[112].point_seeds, (std::vector<std::size_t>{2, 3}));
+  std::set<std::string> names;
+  for (const SweepRun& r : p.runs) {
+    EXPECT_EQ(r.index, static_cast<std::size_t>(&r - p.runs.data()));
+    names.insert(r.name);
+  }
+  EXPECT_EQ(names.size(), p.runs.size());
+  for (std::size_t i = 110; i < p.runs.size(); ++i) {
+    // Its point's config with another seed.
+    const Config c = parse_config(p.runs[i].config_text, "run");
+    const Config s = parse_config(p.runs[p.runs[i].point_seeds[0]].config_text, "seed");
+    EXPECT_EQ(differing_keys(c, s),
+              (std::vector<std::string>{"sample.seed (" + std::to_string(c.sample.seed) +
+                                        " vs 1)"}));
+    EXPECT_EQ(c.sample.seed, i % 2 == 0 ? 3 : 4);
+  }
+  // Nothing run yet: the [more_seeds] runs wait for their points' seeds.
+  const Result dry = run("sweep " + grid.string() + " --dry-run");
+  ASSERT_EQ(dry.status, 0) << dry.err;
+  EXPECT_NE(dry.out.find("\n110 psr=2.0_fines_content=0.0_seed=3 waiting\n"), std::string::npos);
+  EXPECT_NE(dry.out.find("\n109 psr=7.5_fines_content=1.0_seed=2 pending\n"), std::string::npos);
+  EXPECT_EQ(lines(dry.out), 220);
+}
+
+namespace {
+fs::path more_seeds_grid(const std::string& name, double g0_spread) {
+  char spread[64];
+  std::snprintf(spread, sizeof spread, "%.17g", g0_spread);
+  return write(name, slurp(small_grid()) + "[more_seeds]\n\"sample.seed\" = [3]\ng0_spread = " +
+                         spread + "\n");
+}
+double g0_of(const fs::path& h5) { return result_summary(h5.string())["G0"].get<double>(); }
+std::string status_of(const nlohmann::json& manifest, const std::string& name) {
+  for (const auto& r : manifest["runs"])
+    if (r["name"] == name) return r["status"];
+  return "absent";
+}
+}  // namespace
+
+// The spread threshold decides per point from the results on disk: above both points' spreads
+// nothing more runs and the [grid]'s runs make the summary; between them only the point with the
+// larger spread gets seed 3; below both, both do. Finished runs are never rerun.
+TEST(SweepMoreSeeds, SeedThreeRunsWhereTheTwoSeedsDiffer) {
+  const fs::path ref = reference_sweep();
+  const auto spread = [&](const std::string& fc) {
+    return seed_spread({g0_of(ref / ("fines_content=" + fc + "_seed=1.h5")),
+                        g0_of(ref / ("fines_content=" + fc + "_seed=2.h5"))});
+  };
+  const double s2 = spread("0.2"), s3 = spread("0.3");
+  ASSERT_NE(s2, s3);
+  ASSERT_GT(std::min(s2, s3), 1e-6);
+  const std::string wide = s2 > s3 ? "0.2" : "0.3", narrow = s2 > s3 ? "0.3" : "0.2";
+  const fs::path dir = scratch() / "more_seeds";
+  fs::create_directories(dir);
+  for (const std::string& n : kSmallNames) fs::copy_file(ref / (n + ".h5"), dir / (n + ".h5"));
+
+  Result r = run("sweep " + more_seeds_grid("above.toml", 2 * std::max(s2, s3)).string() + " -o " +
+                 dir.string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("0 runs to do"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("4 of 4 runs done (2 [more_seeds] runs not needed, 0 waiting"),
+            std::string::npos)
+      << r.err;
+  auto m = nlohmann::json::parse(slurp(dir / "manifest.json"));
+  EXPECT_EQ(m["runs_total"], 6);
+  EXPECT_EQ(m["runs_not_needed"], 2);
+  EXPECT_EQ(m["summary"], "summary.csv");
+  EXPECT_EQ(status_of(m, "fines_content=0.2_seed=3"), "not_needed");
+  EXPECT_EQ(m["runs"][4]["point_seeds"], nlohmann::json::array({0, 1}));
+  EXPECT_EQ(read_csv(dir / "summary.csv").size(), 4u);
+
+  r = run("sweep " + more_seeds_grid("between.toml", 0.5 * (s2 + s3)).string() + " -o " +
+          dir.string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("1 runs to do"), std::string::npos) << r.err;
+  const std::string third = "fines_content=" + wide + "_seed=3";
+  std::set<std::string> expect = kSmallNames;
+  expect.insert(third);
+  EXPECT_EQ(files_with(dir, ".h5"), expect);
+  EXPECT_EQ(parse_config(read_result((dir / (third + ".h5")).string(), false).config_text, "f")
+                .sample.seed,
+            3);
+  m = nlohmann::json::parse(slurp(dir / "manifest.json"));
+  EXPECT_EQ(status_of(m, third), "done");
+  EXPECT_EQ(status_of(m, "fines_content=" + narrow + "_seed=3"), "not_needed");
+  auto rows = read_csv(dir / "summary.csv");
+  ASSERT_EQ(rows.size(), 5u);
+  EXPECT_EQ(rows[4].at("sample.seed"), "3");
+  EXPECT_EQ(rows[4].at("sample.fines_content"), wide);
+  const auto kept = fs::last_write_time(dir / (third + ".h5"));
+
+  r = run("sweep " + more_seeds_grid("below.toml", 0.5 * std::min(s2, s3)).string() + " -o " +
+          dir.string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("1 runs to do"), std::string::npos) << r.err;
+  EXPECT_EQ(files_with(dir, ".h5").size(), 6u);
+  EXPECT_EQ(fs::last_write_time(dir / (third + ".h5")), kept);
+  EXPECT_EQ(read_csv(dir / "summary.csv").size(), 6u);
+  EXPECT_EQ(nlohmann::json::parse(slurp(dir / "manifest.json"))["runs_not_needed"], 0);
+}
+
+// A point's seed 3 runs as soon as its seeds are in, before the next point's runs; the count in
+// the status lines grows as seeds become needed; MPI ranks that find nothing to do wait for the
+// runs in flight and get the seeds they make needed, to the same results.
+TEST(SweepMoreSeeds, SeedThreeFollowsItsPointAndMpiRunsTheSame) {
+  const std::string grid = more_seeds_grid("always.toml", 1e-12).string();
+  const fs::path dir = scratch() / "more_seeds_order";
+  const Result r = run("sweep " + grid + " -o " + dir.string() + " --jobs 1");
+  ASSERT_EQ(r.status, 0) << r.err;
+  std::vector<std::string> order;
+  std::istringstream in(r.err);
+  for (std::string line; std::getline(in, line);)
+    if (const auto b = line.find("] "); line.find("tamp sweep: [") == 0 && b != std::string::npos)
+      order.push_back(line.substr(13, line.find(':', b) - 13));
+  EXPECT_EQ(order, (std::vector<std::string>{
+                       "1/4] fines_content=0.2_seed=1", "2/5] fines_content=0.2_seed=2",
+                       "3/5] fines_content=0.2_seed=3", "4/5] fines_content=0.3_seed=1",
+                       "5/6] fines_content=0.3_seed=2", "6/6] fines_content=0.3_seed=3"}))
+      << r.err;
+  EXPECT_EQ(read_csv(dir / "summary.csv").size(), 6u);
+#ifdef TAMP_MPIEXEC
+  const fs::path mpi = scratch() / "more_seeds_mpi";
+  const Result m = run("sweep " + grid + " -o " + mpi.string(),
+                       std::string(TAMP_MPIEXEC) + " --allow-run-as-root --oversubscribe -np 2 ");
+  ASSERT_EQ(m.status, 0) << m.err;
+  ASSERT_EQ(files_with(mpi, ".h5"), files_with(dir, ".h5"));
+  for (const std::string& n : files_with(dir, ".h5"))
+    EXPECT_EQ(g0_of(mpi / (n + ".h5")), g0_of(dir / (n + ".h5"))) << n;
+  EXPECT_EQ(read_csv(mpi / "summary.csv").size(), 6u);
+#endif
 }

@@ -416,6 +416,52 @@ std::string grid_literal(const std::string& source, const std::string& where,
   return field_literal(*key, scratch);
 }
 
+// [more_seeds]: "sample.seed" = [list], g0_spread = number > 0.
+void read_more_seeds(const std::string& path, const toml::value& v, SweepGrid& grid) {
+  if (!v.is_table()) fail(path, "more_seeds", "expected a table, got " + type_name(v));
+  bool spread = false;
+  for (const auto& [dotted, value] : leaves_in_file_order(v)) {
+    if (dotted == "sample.seed") {
+      if (!value->is_array() || value->as_array().empty())
+        fail(path, "more_seeds.sample.seed", "expected a non-empty list of seeds");
+      for (const auto& item : value->as_array())
+        grid.more_seeds.push_back(grid_literal(path, "more_seeds.", dotted, item));
+    } else if (dotted == "g0_spread") {
+      double x = 0;
+      if (const std::string problem = read_number(*value, x); !problem.empty())
+        fail(path, "more_seeds.g0_spread", problem);
+      if (!(x > 0)) fail(path, "more_seeds.g0_spread", "must be > 0, got " + number_text(x));
+      grid.g0_spread = x;
+      spread = true;
+    } else {
+      fail(path, "more_seeds." + dotted,
+           "unknown key (expected \"sample.seed\" = [seeds] and g0_spread = number)");
+    }
+  }
+  if (grid.more_seeds.empty())
+    fail(path, "more_seeds.sample.seed", "missing (the seeds to add where G0 spreads)");
+  if (!spread) fail(path, "more_seeds.g0_spread", "missing (the spread of G0 that adds them)");
+}
+
+// The seeds of [more_seeds] against the [grid] seeds they are added to; `runs`: the [grid]'s.
+void check_more_seeds(const std::string& path, const SweepGrid& grid, std::size_t runs) {
+  const auto axis = std::find_if(grid.axes.begin(), grid.axes.end(),
+                                 [](const auto& a) { return a.first == "sample.seed"; });
+  if (axis == grid.axes.end() || axis->second.size() < 2)
+    fail(path, "more_seeds", "needs at least two seeds in grid.\"sample.seed\" to compare");
+  std::vector<std::string> seen = axis->second;
+  for (const std::string& s : grid.more_seeds) {
+    if (std::find(seen.begin(), seen.end(), s) != seen.end())
+      fail(path, "more_seeds.sample.seed",
+           "seed " + s + " given twice (in [grid] or in [more_seeds])");
+    seen.push_back(s);
+  }
+  const std::size_t points = runs / axis->second.size();
+  if (grid.more_seeds.size() > (kMaxSweepRuns - runs) / points)
+    fail(path, "more_seeds", "more than " + std::to_string(kMaxSweepRuns) +
+                                 " runs with the [grid]'s; split the sweep");
+}
+
 }  // namespace
 
 Config parse_config(const std::string& text, const std::string& source_name,
@@ -496,6 +542,8 @@ SweepGrid load_sweep_grid(const std::string& path) {
           literals.push_back(grid_literal(path, "grid.", dotted, item));
         grid.axes.emplace_back(dotted, std::move(literals));
       }
+    } else if (name == "more_seeds") {
+      read_more_seeds(path, *v, grid);
     } else {
       fail(path, name, v->is_table() ? "unknown section" : "unknown key");
     }
@@ -518,6 +566,7 @@ SweepGrid load_sweep_grid(const std::string& path) {
     for (std::size_t b = 0; b < a; ++b)
       if (grid.axes[b].first == key) fail(path, "grid." + key, "given twice");
   }
+  if (!grid.more_seeds.empty()) check_more_seeds(path, grid, runs);
   return grid;
 }
 

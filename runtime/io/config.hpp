@@ -130,10 +130,15 @@ struct SweepGrid {
   std::vector<std::string> fixed;  // "section.key=value" from [set], in file order
   // From [grid], in file order: key and each value as a canonical TOML literal.
   std::vector<std::pair<std::string, std::vector<std::string>>> axes;
+  // [more_seeds] (optional): "sample.seed" values run at a point (one combination of the other
+  // axes) only where G0 over the point's [grid] seeds spreads by more than g0_spread
+  // ((max - min) / |mean|, dimensionless); canonical literals, in file order.
+  std::vector<std::string> more_seeds;
+  double g0_spread = 0;
 };
 
-// Keys and values of [set] and [grid] are checked against the config schema (same messages);
-// a grid of more than kMaxSweepRuns runs is refused.
+// Keys and values of [set], [grid] and [more_seeds] are checked against the config schema (same
+// messages); a grid of more than kMaxSweepRuns runs, [more_seeds] included, is refused.
 inline constexpr std::size_t kMaxSweepRuns = 10000;
 SweepGrid load_sweep_grid(const std::string& path);
 // Cartesian product: one list of "key=value" overrides per run, fixed first, then one per axis;

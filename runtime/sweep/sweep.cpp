@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <set>
 #include <stdexcept>
 #include <thread>
@@ -152,6 +153,49 @@ std::string run_name(const std::vector<std::pair<std::string, std::string>>& par
   return name;
 }
 
+namespace {
+// Appends each point's [more_seeds] runs: a point is a combination of the other axes' values,
+// its runs those of the [grid] seeds; a [more_seeds] run is its first run with another seed.
+void add_more_seeds(SweepPlan& plan, std::size_t n_fixed) {
+  if (plan.more_seeds.empty()) return;
+  const std::size_t axis =
+      std::find(plan.varied_keys.begin(), plan.varied_keys.end(), "sample.seed") -
+      plan.varied_keys.begin();
+  std::vector<std::vector<std::size_t>> points;
+  std::map<std::vector<std::string>, std::size_t> point_of;  // other axes' values -> point
+  for (const SweepRun& r : plan.runs) {
+    std::vector<std::string> others;
+    for (std::size_t a = 0; a < r.parameters.size(); ++a)
+      if (a != axis) others.push_back(r.parameters[a].second);
+    const auto [it, added] = point_of.emplace(others, points.size());
+    if (added) points.emplace_back();
+    points[it->second].push_back(r.index);
+  }
+  for (const std::vector<std::size_t>& seeds : points)
+    for (const std::string& seed : plan.more_seeds) {
+      SweepRun r = plan.runs[seeds.front()];
+      r.index = plan.runs.size();
+      r.parameters[axis].second = seed;
+      r.overrides[n_fixed + axis] = "sample.seed=" + seed;
+      r.point_seeds = seeds;
+      plan.runs.push_back(std::move(r));
+    }
+}
+}  // namespace
+
+double seed_spread(const std::vector<double>& g0) {
+  if (g0.empty()) return 0.0;
+  double lo = g0.front(), hi = g0.front(), sum = 0.0;
+  for (const double g : g0) {
+    if (!std::isfinite(g)) return std::numeric_limits<double>::infinity();
+    lo = std::min(lo, g);
+    hi = std::max(hi, g);
+    sum += g;
+  }
+  const double mean = std::abs(sum / static_cast<double>(g0.size()));
+  return mean > 0.0 ? (hi - lo) / mean : std::numeric_limits<double>::infinity();
+}
+
 SweepPlan plan_sweep(const std::string& grid_path, const std::string& dir) {
   const SweepGrid grid = load_sweep_grid(grid_path);
   SweepPlan plan;
@@ -181,13 +225,18 @@ SweepPlan plan_sweep(const std::string& grid_path, const std::string& dir) {
       const auto eq = o.find('=');
       r.parameters.emplace_back(o.substr(0, eq), o.substr(eq + 1));
     }
+    plan.runs.push_back(std::move(r));
+  }
+  plan.more_seeds = grid.more_seeds;
+  plan.g0_spread = grid.g0_spread;
+  add_more_seeds(plan, grid.fixed.size());
+  for (SweepRun& r : plan.runs) {
     r.name = run_name(r.parameters);
     // Room for ".failed.json" within the usual 255-byte file name limit.
     if (r.name.size() > 240)
       throw ConfigError(grid_path + ": grid: run file name \"" + r.name.substr(0, 60) +
                         "...\" is longer than 240 characters; vary fewer keys");
     r.config_text = load_config(plan.base_path, child_overrides(r)).text;
-    plan.runs.push_back(std::move(r));
   }
   return plan;
 }
@@ -276,8 +325,28 @@ nlohmann::json SweepRecord::failure(std::size_t run) const {
   }
 }
 
+SweepRecord::Need SweepRecord::need(std::size_t run) const {
+  const std::vector<std::size_t>& seeds = plan_.runs[run].point_seeds;
+  if (seeds.empty()) return Need::yes;
+  std::vector<double> g0;
+  for (const std::size_t s : seeds) {
+    const auto it = done_.find(s);
+    if (it == done_.end()) return Need::undecided;
+    const nlohmann::json v = it->second.value("G0", nlohmann::json(nullptr));
+    g0.push_back(v.is_number() ? v.get<double>() : std::nan(""));
+  }
+  return seed_spread(g0) > plan_.g0_spread ? Need::yes : Need::no;
+}
+
+bool SweepRecord::complete() const {
+  for (std::size_t i = 0; i < plan_.runs.size(); ++i)
+    if (!done(i) && need(i) != Need::no) return false;
+  return true;
+}
+
 std::string SweepRecord::status(std::size_t run) const {
   if (done(run)) return "done";
+  if (const Need n = need(run); n != Need::yes) return n == Need::no ? "not_needed" : "waiting";
   const nlohmann::json f = failure(run);
   return f.is_null() ? "pending" : f.value("status", std::string("failed"));
 }
@@ -292,7 +361,7 @@ void SweepRecord::update() {
   DirLock lock(plan_.dir);
   scan();
   nlohmann::ordered_json runs = nlohmann::ordered_json::array();
-  std::size_t n_failed = 0, n_interrupted = 0;
+  std::size_t n_failed = 0, n_interrupted = 0, n_waiting = 0, n_not_needed = 0;
   for (std::size_t i = 0; i < plan_.runs.size(); ++i) {
     const SweepRun& r = plan_.runs[i];
     nlohmann::ordered_json e;
@@ -303,19 +372,23 @@ void SweepRecord::update() {
     for (const auto& [k, v] : r.parameters) params[k] = literal_json(v);
     e["parameters"] = params;
     e["overrides"] = r.overrides;
-    // Done: from the result file; failed or interrupted: from the sidecar; pending: nothing
+    if (!r.point_seeds.empty()) e["point_seeds"] = r.point_seeds;  // a [more_seeds] run
+    // Done: from the result file; failed or interrupted: from the sidecar; otherwise nothing
     // known yet.
     e["status"] = status(i);
-    const nlohmann::json from = e["status"] == "done"      ? done_.at(i)
-                                : e["status"] == "pending" ? nlohmann::json::object()
-                                                           : failure(i);
+    const bool sidecar = e["status"] == "failed" || e["status"] == "interrupted";
+    const nlohmann::json from = e["status"] == "done" ? done_.at(i)
+                                : sidecar             ? failure(i)
+                                                      : nlohmann::json::object();
     for (const char* k : {"wall_s", "git_commit", "error"})
       e[k] = from.value(k, nlohmann::json(nullptr));
     n_failed += e["status"] == "failed";
     n_interrupted += e["status"] == "interrupted";
+    n_waiting += e["status"] == "waiting";
+    n_not_needed += e["status"] == "not_needed";
     runs.push_back(std::move(e));
   }
-  const bool complete = done_.size() == plan_.runs.size();
+  const bool complete = this->complete();
   // The summary first, so that the manifest names it only once it is there.
   const std::string summary = (fs::path(plan_.dir) / "summary.csv").string();
   // The runs done so far, for a grid that takes weeks; summary.csv replaces it at the end.
@@ -341,7 +414,18 @@ void SweepRecord::update() {
   m["runs_done"] = done_.size();
   m["runs_failed"] = n_failed;
   m["runs_interrupted"] = n_interrupted;
-  m["runs_pending"] = plan_.runs.size() - done_.size() - n_failed - n_interrupted;
+  m["runs_waiting"] = n_waiting;
+  m["runs_not_needed"] = n_not_needed;
+  m["runs_pending"] =
+      plan_.runs.size() - done_.size() - n_failed - n_interrupted - n_waiting - n_not_needed;
+  if (!plan_.more_seeds.empty()) {
+    nlohmann::ordered_json more;
+    more["sample.seed"] = nlohmann::ordered_json::array();
+    for (const std::string& seed : plan_.more_seeds)
+      more["sample.seed"].push_back(literal_json(seed));
+    more["g0_spread"] = plan_.g0_spread;
+    m["more_seeds"] = std::move(more);
+  }
   m["summary"] = complete && summary_error.empty() ? nlohmann::ordered_json("summary.csv")
                                                     : nlohmann::ordered_json(nullptr);
   m["summary_partial"] = partial_rows && summary_error.empty()
@@ -402,19 +486,31 @@ std::string SweepRecord::describe(std::size_t run) const {
 }
 
 std::string SweepRecord::totals() const {
-  return std::to_string(n_done()) + " of " + std::to_string(plan_.runs.size()) + " runs done, " +
-         std::to_string(n_failed()) + " failed" +
+  const std::size_t not_needed = n_with("not_needed"), waiting = n_with("waiting");
+  std::string more;
+  if (!plan_.more_seeds.empty())
+    more = " (" + std::to_string(not_needed) + " [more_seeds] runs not needed, " +
+           std::to_string(waiting) + " waiting for their points' seeds)";
+  return std::to_string(n_done()) + " of " + std::to_string(plan_.runs.size() - not_needed) +
+         " runs done" + more + ", " + std::to_string(n_failed()) + " failed" +
          (n_interrupted() ? ", " + std::to_string(n_interrupted()) + " interrupted" : "") + "; " +
-         (n_done() == plan_.runs.size() ? "wrote summary.csv"
+         (complete()       ? "wrote summary.csv"
           : n_done() > 0 ? "summary.csv waits for the rest (summary_partial.csv has the runs done)"
                          : "summary.csv waits for the rest");
 }
 
 std::vector<std::size_t> runs_to_do(const SweepPlan& plan, const SweepRecord& record,
                                     const Shard& shard) {
+  std::vector<std::pair<std::size_t, std::size_t>> keyed;  // (place in the order, run)
+  for (std::size_t i = 0; i < plan.runs.size(); ++i) {
+    if (!in_shard(i, shard) || record.done(i) || record.need(i) != SweepRecord::Need::yes)
+      continue;
+    const std::vector<std::size_t>& seeds = plan.runs[i].point_seeds;
+    keyed.emplace_back(seeds.empty() ? i : *std::max_element(seeds.begin(), seeds.end()), i);
+  }
+  std::sort(keyed.begin(), keyed.end());  // a [more_seeds] run's index is above every seed's
   std::vector<std::size_t> todo;
-  for (std::size_t i = 0; i < plan.runs.size(); ++i)
-    if (in_shard(i, shard) && !record.done(i)) todo.push_back(i);
+  for (const auto& [place, i] : keyed) todo.push_back(i);
   return todo;
 }
 
@@ -529,17 +625,30 @@ void make_sweep_dir(const SweepPlan& plan) {
 int run_sweep(const SweepPlan& plan, const SweepOptions& options) {
   SweepRecord record(plan);
   record.scan();
-  const std::vector<std::size_t> todo = runs_to_do(plan, record, options.shard);
   make_sweep_dir(plan);
   record.update();
-  std::cerr << "tamp sweep: " << todo.size() << " runs to do, " << record.n_done() << " of "
+  // Each run once in this process (a failed one waits for a rerun); the list is taken again as
+  // runs finish, since a finished seed may make a [more_seeds] run needed.
+  std::set<std::size_t> started;
+  const auto to_start = [&] {
+    std::vector<std::size_t> todo;
+    for (const std::size_t i : runs_to_do(plan, record, options.shard))
+      if (!started.count(i)) todo.push_back(i);
+    return todo;
+  };
+  std::cerr << "tamp sweep: " << to_start().size() << " runs to do, " << record.n_done() << " of "
             << plan.runs.size() << " done, in " << plan.dir << std::endl;
   std::vector<ChildRun> running;
-  std::size_t next = 0, finished = 0;
+  std::size_t finished = 0;
   int failed = 0;
-  while (next < todo.size() || !running.empty()) {
-    while (static_cast<int>(running.size()) < options.jobs && next < todo.size())
-      running.push_back(start_run(plan, options, todo[next++]));
+  while (true) {
+    while (static_cast<int>(running.size()) < options.jobs) {
+      const std::vector<std::size_t> todo = to_start();
+      if (todo.empty()) break;
+      started.insert(todo.front());
+      running.push_back(start_run(plan, options, todo.front()));
+    }
+    if (running.empty()) break;
     bool ended = false;
     for (auto it = running.begin(); it != running.end();) {
       int status = 0;
@@ -549,8 +658,10 @@ int run_sweep(const SweepPlan& plan, const SweepOptions& options) {
       }
       if (!finish_run(plan, *it, status)) ++failed;
       record.refresh();
-      std::cerr << "tamp sweep: [" << ++finished << "/" << todo.size() << "] "
-                << record.describe(it->run) << std::endl;
+      ++finished;
+      const std::size_t planned = finished + running.size() - 1 + to_start().size();
+      std::cerr << "tamp sweep: [" << finished << "/" << planned << "] " << record.describe(it->run)
+                << std::endl;
       it = running.erase(it);
       ended = true;
     }

@@ -3,8 +3,8 @@
 // The per-run result files are the source of truth: a run is finished iff DIR/NAME.h5 exists
 // and reads back (`tamp run` writes it by rename only at its end). Everything else is derived
 // from what is on disk: DIR/manifest.json (every run with its parameters and status) and, once
-// every run is present, DIR/summary.csv. A failed run leaves DIR/NAME.failed.json (why) and
-// DIR/NAME.log (its stdout and stderr); a rerun retries it. So a sweep can be killed at any
+// every run is present (or, of [more_seeds], not needed), DIR/summary.csv. A failed run leaves
+// DIR/NAME.failed.json (why) and DIR/NAME.log (its stdout and stderr); a rerun retries it. So a sweep can be killed at any
 // moment (it loses the runs in flight), rerun, split into shards on a shared filesystem, or
 // spread over MPI ranks, and no two processes ever write the same file, except the manifest
 // and summary, which are rewritten whole (temp + rename) under a lock on DIR/.sweep.lock.
@@ -29,6 +29,9 @@ struct SweepRun {
   std::vector<std::pair<std::string, std::string>> parameters;  // varied key, TOML literal
   std::string name;         // file stem, unique within the sweep
   std::string config_text;  // the config the child `tamp run` will run (canonical)
+  // A [more_seeds] run: the runs of its point's [grid] seeds, whose G0 decide whether it is run;
+  // empty for a [grid] run.
+  std::vector<std::size_t> point_seeds;
 };
 
 struct SweepPlan {
@@ -37,8 +40,15 @@ struct SweepPlan {
   std::string dir;        // output directory
   std::vector<std::string> fixed;        // [set]
   std::vector<std::string> varied_keys;  // [grid] keys, in file order
+  // The [grid]'s runs, then each point's [more_seeds] runs (point by point, in grid order).
   std::vector<SweepRun> runs;
+  std::vector<std::string> more_seeds;  // [more_seeds] "sample.seed" values
+  double g0_spread = 0;                 // [more_seeds] g0_spread
 };
+
+// The spread of G0 over a point's seeds that [more_seeds] compares with g0_spread:
+// (max - min) / |mean|; infinite where a value is not finite or the mean is 0 (cannot tell).
+double seed_spread(const std::vector<double>& g0);
 
 // Reads and validates the grid and every run's config (base + overrides), so that bad input
 // fails before anything runs or is written. dir empty: the grid file's path without extension.
@@ -74,10 +84,18 @@ class SweepRecord {
   // would be wrong and overwriting it would lose it.
   void scan();
   bool done(std::size_t run) const { return done_.count(run) > 0; }
+  // Whether a run is to be run, as of the last scan: a [grid] run always; a [more_seeds] run
+  // once its point's seeds are all done, where their G0 spread by more than plan.g0_spread.
+  enum class Need { yes, no, undecided };
+  Need need(std::size_t run) const;
+  // Every run done or not needed: summary.csv is written.
+  bool complete() const;
   // "done", "failed" (DIR/NAME.failed.json, no result), "interrupted" (the sidecar says the run
-  // exited 75 after writing DIR/NAME.ckpt: a rerun resumes it) or "pending", as of the last scan.
+  // exited 75 after writing DIR/NAME.ckpt: a rerun resumes it), "pending", and for a
+  // [more_seeds] run not done "waiting" (its point's seeds are not all done) or "not_needed"
+  // (their G0 agree within g0_spread); as of the last scan.
   std::string status(std::size_t run) const;
-  // scan(), then rewrites manifest.json, and summary.csv when every run is done; under the
+  // scan(), then rewrites manifest.json, and summary.csv when complete(); under the
   // directory lock, so that concurrent shards leave the newest state behind.
   void update();
   // update() between runs: a manifest or summary that cannot be written is a warning on stderr
@@ -89,7 +107,8 @@ class SweepRecord {
   std::size_t n_done() const { return done_.size(); }
   std::size_t n_failed() const { return n_with("failed"); }
   std::size_t n_interrupted() const { return n_with("interrupted"); }
-  // "3 of 4 runs done, 1 failed; summary.csv waits for the rest".
+  // "3 of 4 runs done, 1 failed; summary.csv waits for the rest" (with [more_seeds], the runs
+  // not needed are left out of the count, and those waiting named).
   std::string totals() const;
 
  private:
@@ -100,7 +119,10 @@ class SweepRecord {
   std::map<std::size_t, nlohmann::json> done_;  // run index -> result summary
 };
 
-// The runs of this shard that are not done, in index order.
+// The runs of this shard that are needed and not done: in index order, but each [more_seeds] run
+// right after the last of its point's seeds, so that it follows them while the grid goes on.
+// A shard's [more_seeds] run waits for its point's seeds in other shards: rerun the shard once
+// they are done.
 std::vector<std::size_t> runs_to_do(const SweepPlan& plan, const SweepRecord& record,
                                     const Shard& shard);
 
@@ -129,8 +151,9 @@ bool finish_run(const SweepPlan& plan, const ChildRun& child, int wait_status);
 // throws "DIR: ..." naming the OS reason.
 void make_sweep_dir(const SweepPlan& plan);
 
-// Runs this shard's unfinished runs, options.jobs at a time; one status line per finished run
-// on stderr. Returns the number of runs of this shard that failed.
+// Runs this shard's unfinished runs, options.jobs at a time, each once, and the [more_seeds] runs
+// that the finished ones make needed; one status line per finished run on stderr. Returns the
+// number of runs of this shard that failed.
 int run_sweep(const SweepPlan& plan, const SweepOptions& options);
 
 // True when started by an MPI launcher with more than one process (Open MPI, MPICH, Slurm PMI).

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <iostream>
 #include <optional>
+#include <set>
 #include <stdexcept>
 #include <thread>
 
@@ -30,29 +31,44 @@ constexpr int kRequestTag = 1;  // worker -> rank 0: {finished run or -1, succee
 constexpr int kWorkTag = 2;     // rank 0 -> worker: run index, or kNoMore
 constexpr int kNoMore = -1;
 
-// Rank 0: runs its own share one at a time and answers the workers between polls.
+// Rank 0: runs its own share one at a time and answers the workers between polls. A worker
+// that asks while nothing is to do waits for its answer while runs are in flight anywhere: a
+// finished seed may make a [more_seeds] run needed.
 int coordinate(const SweepPlan& plan, const SweepOptions& options, SweepRecord& record,
-               const std::vector<std::size_t>& todo, int n_ranks) {
-  std::size_t next = 0, finished = 0;
-  int failed = 0, workers = n_ranks - 1;
+               int n_ranks) {
+  std::set<std::size_t> started;  // each run once in this sweep
+  const auto take = [&]() -> std::optional<std::size_t> {
+    for (const std::size_t i : runs_to_do(plan, record, options.shard))
+      if (started.insert(i).second) return i;
+    return std::nullopt;
+  };
+  std::size_t finished = 0;
+  int failed = 0, workers = n_ranks - 1;  // workers: not yet told kNoMore
+  std::vector<int> idle;                  // workers waiting for an answer
   std::optional<ChildRun> own;
   const auto report = [&](std::size_t run, bool ok) {
     failed += !ok;
     record.refresh();
-    std::cerr << "tamp sweep: [" << ++finished << "/" << todo.size() << "] " << record.describe(run)
+    ++finished;
+    std::size_t planned = started.size();  // finished, in flight, and still to start
+    for (const std::size_t i : runs_to_do(plan, record, options.shard))
+      planned += !started.count(i);
+    std::cerr << "tamp sweep: [" << finished << "/" << planned << "] " << record.describe(run)
               << std::endl;
   };
-  while (workers > 0 || own || next < todo.size()) {
+  while (true) {
     bool busy = false;
-    if (!own && next < todo.size()) {
-      own = start_run(plan, options, todo[next++]);
-      busy = true;
-    }
+    if (!own)
+      if (const auto run = take()) {
+        own = start_run(plan, options, *run);
+        busy = true;
+      }
     int status = 0;
     if (own && child_ended(*own, status)) {
       report(own->run, finish_run(plan, *own, status));
       own.reset();
       busy = true;
+      continue;  // its seeds may be needed now: rank 0 takes the next run first
     }
     int flag = 0;
     MPI_Status st;
@@ -61,11 +77,19 @@ int coordinate(const SweepPlan& plan, const SweepOptions& options, SweepRecord& 
       int msg[2];
       MPI_Recv(msg, 2, MPI_INT, st.MPI_SOURCE, kRequestTag, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
       if (msg[0] >= 0) report(static_cast<std::size_t>(msg[0]), msg[1] != 0);
-      const int work = next < todo.size() ? static_cast<int>(todo[next++]) : kNoMore;
-      MPI_Send(&work, 1, MPI_INT, st.MPI_SOURCE, kWorkTag, MPI_COMM_WORLD);
-      workers -= work == kNoMore;
+      idle.push_back(st.MPI_SOURCE);
       busy = true;
     }
+    while (!idle.empty()) {
+      const auto run = take();
+      const bool in_flight = own || workers > static_cast<int>(idle.size());
+      if (!run && in_flight) break;
+      const int work = run ? static_cast<int>(*run) : kNoMore;
+      MPI_Send(&work, 1, MPI_INT, idle.back(), kWorkTag, MPI_COMM_WORLD);
+      idle.pop_back();
+      workers -= work == kNoMore;
+    }
+    if (!own && workers == 0) break;
     // Idle rank 0 sleeps between polls, instead of spinning in a blocking MPI call.
     if (!busy) std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
@@ -96,7 +120,7 @@ int run_sweep_mpi(const SweepPlan& plan, const SweepOptions& options) {
   // Every rank reads the same files and fails the same way, before MPI starts.
   SweepRecord record(plan);
   record.scan();
-  const std::vector<std::size_t> todo = runs_to_do(plan, record, options.shard);
+  const std::size_t todo = runs_to_do(plan, record, options.shard).size();
   make_sweep_dir(plan);
 
   MPI_Init(nullptr, nullptr);
@@ -107,10 +131,10 @@ int run_sweep_mpi(const SweepPlan& plan, const SweepOptions& options) {
   try {
     if (rank == 0) {
       record.update();
-      std::cerr << "tamp sweep: " << todo.size() << " runs to do over " << n_ranks << " MPI ranks, "
+      std::cerr << "tamp sweep: " << todo << " runs to do over " << n_ranks << " MPI ranks, "
                 << record.n_done() << " of " << plan.runs.size() << " done, in " << plan.dir
                 << std::endl;
-      failed = coordinate(plan, options, record, todo, n_ranks);
+      failed = coordinate(plan, options, record, n_ranks);
       record.update();
       std::cerr << "tamp sweep: " << record.totals() << std::endl;
     } else {
