@@ -299,6 +299,61 @@ TEST(FitRuns, RecoversKnownCoefficientsAndValidatesTheHeldOutPsr) {
   EXPECT_EQ(md.find("nan"), std::string::npos);
 }
 
+// Beside tamp's numbers the paper's: Table 2's a and b at its PSR values, its ln(PSR) lines, and
+// the held-out PSR predicted with them. Each Table 2 prediction is `tamp predict`'s (another
+// code path) and the R^2 is recomputed here from the points.
+TEST(FitRuns, ThePapersNumbersBesideTampsAndItsValidation) {
+  tamp::RunTable t;
+  t.rows = synthetic_runs({2.0, 3.0, 4.45, 6.0, 7.5, 9.0});
+  const json fit = tamp::fit_runs(t, {});
+  for (const json& f : fit["fits"]) {
+    const double psr = f["psr"];
+    const auto it = std::find(tamp::paper::table2_psr.begin(), tamp::paper::table2_psr.end(), psr);
+    if (it == tamp::paper::table2_psr.end()) {
+      EXPECT_FALSE(f.contains("table2_a")) << psr;
+      continue;
+    }
+    const auto i = it - tamp::paper::table2_psr.begin();
+    EXPECT_EQ(f["table2_a"].get<double>(), tamp::paper::table2_a[i]) << psr;
+    EXPECT_EQ(f["table2_b"].get<double>(), tamp::paper::table2_b[i]) << psr;
+  }
+  EXPECT_EQ(fit["fits"][1]["table2_a"], 3.97);  // PSR 3, as printed in Table 2
+  const json& paper = fit["paper"];
+  EXPECT_EQ(paper["table2"].size(), 5u);
+  EXPECT_EQ(paper["table2"][4]["b"], 9.05);
+  EXPECT_NEAR(paper["ln_fit_table2"]["a"]["slope"].get<double>(), 5.96, 0.005);
+  EXPECT_EQ(paper["eqs8_9_printed"]["a"]["slope"], 6.13);
+  EXPECT_EQ(paper["validation_r2_psr9"], 0.936);
+
+  const json& v = fit["validation"][0];
+  const json& t2 = v["table2"];
+  const tamp::CuModel m = tamp::cu_model_paper(false);
+  EXPECT_EQ(t2["a"].get<double>(), m.ln.a_at(9.0));
+  EXPECT_EQ(t2["b"].get<double>(), m.ln.b_at(9.0));
+  std::vector<double> measured, predicted;
+  for (const json& p : v["points"]) {
+    const double fc = p["fines_content"], cn = p["CN_m"];
+    const json g = tamp::predict_g0(m, 9.0, fc, cn, 150e3, 40e9);
+    EXPECT_NEAR(p["predicted_table2"].get<double>(), g["G0_per_cbrt_sigma0"].get<double>(),
+                1e-12 * std::abs(g["G0_per_cbrt_sigma0"].get<double>()))
+        << fc;
+    measured.push_back(p["G0_per_cbrt_sigma0"]);
+    predicted.push_back(p["predicted_table2"]);
+  }
+  double mean = 0, ss_res = 0, ss_tot = 0;
+  for (double x : measured) mean += x / measured.size();
+  for (std::size_t k = 0; k < measured.size(); ++k)
+    ss_res += std::pow(measured[k] - predicted[k], 2), ss_tot += std::pow(measured[k] - mean, 2);
+  EXPECT_NEAR(t2["r2"].get<double>(), 1.0 - ss_res / ss_tot, 1e-12);
+  EXPECT_LT(t2["r2"].get<double>(), 0.99);  // the synthetic runs' law is not the paper's
+  EXPECT_NEAR(v["r2"].get<double>(), 1.0, 1e-9);
+
+  const std::string md = tamp::fit_markdown(fit);
+  EXPECT_NE(md.find("| 11 | 1.6 | 0.78 |"), std::string::npos) << md;  // PSR 2: n, Table 2's a, b
+  EXPECT_NE(md.find("| a, the paper's Table 2 | 5.96"), std::string::npos) << md;
+  EXPECT_NE(md.find("the paper's R^2 at PSR 9: 0.936"), std::string::npos) << md;
+}
+
 TEST(FitRuns, RankCorrelationOfVoidRatioAgainstCuM) {
   tamp::RunTable t;
   t.rows = synthetic_runs({2.0, 3.0, 6.0}, 1, 0.0, false);

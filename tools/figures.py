@@ -233,6 +233,16 @@ def fig11_ab(fit, outdir):
         s, i, r2 = ln[key]["slope"], ln[key]["intercept"], ln[key]["r2"]
         ax.plot(x, s * np.log(x) + i, "-", color=color,
                 label=f"{key} = {s:.3g} ln(PSR) {'+' if i >= 0 else '-'} {abs(i):.3g}, $R^2$={r2:.3f}")
+    paper = fit.get("paper")
+    if paper:  # the paper's Table 2 and the ln(PSR) lines through it, beside tamp's
+        t2 = paper["table2"]
+        for key, color in (("a", "C0"), ("b", "C1")):
+            ax.plot([r["psr"] for r in t2], [r[key] for r in t2], "x", color=color, ms=8,
+                    label=f"{key}, the paper's Table 2")
+            line = paper["ln_fit_table2"][key]
+            ax.plot(x, line["slope"] * np.log(x) + line["intercept"], ":", color=color,
+                    label=f"{key} through Table 2: {line['slope']:.3g} ln(PSR) "
+                          f"{'+' if line['intercept'] >= 0 else '-'} {abs(line['intercept']):.3g}")
     ax.set_xlabel("PSR")
     ax.set_ylabel("a, b")
     ax.set_title("Eqs. (8)-(9)" if ln is not None else "a and b per PSR (no ln(PSR) fit)")
@@ -252,10 +262,17 @@ def fig12_validation(fit, outdir):
         meas = np.array([p["G0_per_cbrt_sigma0"] for p in pts])
         pred = np.array([p["predicted"] for p in pts])
         ax.plot(fc, meas, "o", label=f"measured, PSR {v['psr']:g}")
-        ax.plot(fc, pred, "s--", mfc="none", label=f"predicted, PSR {v['psr']:g}")
+        ax.plot(fc, pred, "s--", mfc="none", label=f"predicted (tamp's fit), PSR {v['psr']:g}")
         r2 = f", $R^2$={v['r2']:.3f}" if "r2" in v else ""
-        inset.plot(meas, pred, "o", label=f"PSR {v['psr']:g}{r2}")
+        inset.plot(meas, pred, "o", label=f"tamp's fit, PSR {v['psr']:g}{r2}")
         lo, hi = min(lo, meas.min(), pred.min()), max(hi, meas.max(), pred.max())
+        if all("predicted_table2" in p for p in pts):  # Eq. (3) with the paper's coefficients
+            t2 = np.array([p["predicted_table2"] for p in pts])
+            t2_r2 = v.get("table2", {}).get("r2")
+            ax.plot(fc, t2, "^:", mfc="none", label=f"predicted (Table 2), PSR {v['psr']:g}")
+            inset.plot(meas, t2, "^", mfc="none",
+                       label=f"Table 2, PSR {v['psr']:g}" + (f", $R^2$={t2_r2:.3f}" if t2_r2 is not None else ""))
+            lo, hi = min(lo, t2.min()), max(hi, t2.max())
     inset.plot([lo, hi], [lo, hi], "k-", lw=0.8, label="y = x")
     ax.set_xlabel("FC (%)")
     ax.set_ylabel(r"$G_0/\sigma_0^{1/3}$ (MPa/kPa$^{1/3}$)")
@@ -263,6 +280,8 @@ def fig12_validation(fit, outdir):
     ax.legend(fontsize=7)
     inset.set_xlabel("measured")
     inset.set_ylabel("predicted")
+    if fit.get("paper"):
+        inset.set_title(f"the paper at PSR 9: $R^2$ = {fit['paper']['validation_r2_psr9']:g}", fontsize=9)
     inset.legend(fontsize=7)
     return save(fig, outdir, "fig12_predicted_vs_measured"), None
 

@@ -91,6 +91,8 @@ inline constexpr std::array<double, 5> table2_b = {0.78, 4.33, 6.51, 8.00, 9.05}
 // Table 2 gives these lines with a and b swapped (tests/test_fit.cpp).
 inline constexpr double eq8_slope = 6.13, eq8_intercept = -2.98;
 inline constexpr double eq9_slope = 5.96, eq9_intercept = -2.47;
+// R^2 of the validation at PSR 9 (Eq. (3) with Cu^m from Eqs. (7)-(9) against PFC3D's G0).
+inline constexpr double validation_r2_psr9 = 0.936;
 // Eq. (5)'s rounded constants at 200 kPa and 29 GPa: Cu^m = 7.18 - 34.40 (19.08 CN_m - 66.72) / G0.
 inline constexpr double eq5_intercept = 7.18, eq5_coefficient = 34.40;
 }  // namespace paper

@@ -145,6 +145,49 @@ std::string psr_list(const std::vector<double>& v) {
   return s.empty() ? "none" : s;
 }
 
+json line_json(const LineFit& l) { return json{{"slope", l.slope}, {"intercept", l.intercept}, {"r2", l.r2}}; }
+
+// The paper's numbers, for the reader to set beside tamp's: never used by the fits.
+json paper_numbers() {
+  json table2 = json::array();
+  for (std::size_t i = 0; i < paper::table2_psr.size(); ++i)
+    table2.push_back({{"psr", paper::table2_psr[i]}, {"a", paper::table2_a[i]}, {"b", paper::table2_b[i]}});
+  const CuModel t2 = cu_model_paper(false);
+  return {{"Cu_f", paper::cu_f},
+          {"Cu_c", paper::cu_c},
+          {"table2", table2},
+          {"ln_fit_table2", {{"a", line_json(t2.ln.a)}, {"b", line_json(t2.ln.b)}}},
+          {"eqs8_9_printed",
+           {{"a", {{"slope", paper::eq8_slope}, {"intercept", paper::eq8_intercept}}},
+            {"b", {{"slope", paper::eq9_slope}, {"intercept", paper::eq9_intercept}}}}},
+          {"validation_r2_psr9", paper::validation_r2_psr9}};
+}
+
+// Table 2's entry at this PSR, if it has one.
+std::optional<std::size_t> table2_index(double psr) {
+  for (std::size_t i = 0; i < paper::table2_psr.size(); ++i)
+    if (same_psr(paper::table2_psr[i], psr)) return i;
+  return std::nullopt;
+}
+
+// The validation of one held-out PSR with tamp's coefficients, and beside it with the paper's
+// (the ln(PSR) fit of Table 2, Cu,f and Cu,c of the paper): "table2" and each point's
+// "predicted_table2".
+json validate_psr_both(const PsrGroup& g, const LnPsrFit& ln, double cu_f, double cu_c) {
+  json v = validate_psr(g, ln, cu_f, cu_c);
+  const CuModel t2 = cu_model_paper(false);
+  json p = validate_psr(g, t2.ln, t2.cu_f, t2.cu_c);
+  json t = {{"coefficients", t2.source + ", Cu_f " + num(t2.cu_f) + ", Cu_c " + num(t2.cu_c)},
+            {"a", p["a"]},
+            {"b", p["b"]}};
+  for (const char* k : {"r2", "r2_linear", "skipped"})
+    if (p.contains(k)) t[k] = p[k];
+  v["table2"] = t;
+  for (std::size_t i = 0; i < v["points"].size() && i < p["points"].size(); ++i)
+    v["points"][i]["predicted_table2"] = p["points"][i]["predicted"];
+  return v;
+}
+
 }  // namespace
 
 json fit_runs(const RunTable& table, const FitOptions& opt) {
@@ -202,6 +245,7 @@ json fit_runs(const RunTable& table, const FitOptions& opt) {
   std::string skipped_note;
   for (const PsrGroup& g : groups) {
     json f = {{"psr", g.psr}, {"n", g.points.size()}, {"held_out", held_out(g.psr)}};
+    if (const auto i = table2_index(g.psr)) f["table2_a"] = paper::table2_a[*i], f["table2_b"] = paper::table2_b[*i];
     std::vector<double> fc, cu;
     for (const Point* p : g.points) fc.push_back(p->row->fines_content), cu.push_back(p->cu_m);
     try {
@@ -225,8 +269,7 @@ json fit_runs(const RunTable& table, const FitOptions& opt) {
   std::optional<LnPsrFit> ln;
   try {
     ln = fit_ln_psr(fit_psr, fit_a, fit_b);
-    auto line = [](const LineFit& l) { return json{{"slope", l.slope}, {"intercept", l.intercept}, {"r2", l.r2}}; };
-    out["ln_fit"] = {{"a", line(ln->a)}, {"b", line(ln->b)}, {"n", fit_psr.size()}, {"psr", fit_psr}};
+    out["ln_fit"] = {{"a", line_json(ln->a)}, {"b", line_json(ln->b)}, {"n", fit_psr.size()}, {"psr", fit_psr}};
   } catch (const FitError& e) {
     out["ln_fit"] = nullptr;
     out["ln_fit_skipped"] = std::string(e.what()) + " (fitted, not held out: PSR " + psr_list(fit_psr) + ")";
@@ -239,7 +282,7 @@ json fit_runs(const RunTable& table, const FitOptions& opt) {
     for (double h : opt.holdout) {
       const auto g = std::find_if(groups.begin(), groups.end(), [&](const PsrGroup& g) { return same_psr(g.psr, h); });
       if (g == groups.end()) validation.push_back({{"psr", h}, {"n", 0}, {"skipped", "no runs at this PSR"}});
-      else validation.push_back(validate_psr(*g, *ln, cu_f, cu_c));
+      else validation.push_back(validate_psr_both(*g, *ln, cu_f, cu_c));
     }
   }
   out["validation"] = validation;
@@ -254,6 +297,7 @@ json fit_runs(const RunTable& table, const FitOptions& opt) {
                       {"eq7_9", ln ? rank_entry(cu_model, e)
                                    : json{{"n", 0}, {"skipped", "no ln(PSR) fit of Eqs. (8)-(9)"}}}};
   out["excluded"] = excluded;
+  out["paper"] = paper_numbers();
   require_finite(out, "fit");
   return out;
 }
@@ -270,23 +314,36 @@ std::string fit_markdown(const json& fit) {
     << fit["runs"].size() << " runs, " << fit["excluded"].size() << " excluded. "
     << "Cu,f = " << num(fit["Cu_f"]) << " (" << fit["Cu_f_source"].get<std::string>() << "), "
     << "Cu,c = " << num(fit["Cu_c"]) << " (" << fit["Cu_c_source"].get<std::string>() << ").\n\n"
-    << "## Eq. (7) per PSR\n\n| PSR | a | b | R^2 | n | note |\n|---|---|---|---|---|---|\n";
+    << "## Eq. (7) per PSR\n\n| PSR | a | b | R^2 | n | Table 2 a | Table 2 b | note |\n"
+    << "|---|---|---|---|---|---|---|---|\n";
   for (const json& f : fit["fits"]) {
     std::string note = f["held_out"].get<bool>() ? "held out of Eqs. (8)-(9)" : "";
     if (f.contains("skipped")) note = "skipped: " + f["skipped"].get<std::string>();
     m << "| " << num(f["psr"]) << " | " << cell(f, "a") << " | " << cell(f, "b") << " | " << cell(f, "r2")
-      << " | " << f["n"].get<std::size_t>() << " | " << text(note) << " |\n";
+      << " | " << f["n"].get<std::size_t>() << " | " << cell(f, "table2_a") << " | " << cell(f, "table2_b")
+      << " | " << text(note) << " |\n";
   }
+  const json& paper = fit["paper"];
+  const auto paper_lines = [&] {
+    for (const char* k : {"a", "b"})
+      m << "| " << k << ", the paper's Table 2 | " << num(paper["ln_fit_table2"][k]["slope"]) << " | "
+        << num(paper["ln_fit_table2"][k]["intercept"]) << " | " << num(paper["ln_fit_table2"][k]["r2"]) << " |\n";
+    for (const char* k : {"a", "b"})
+      m << "| " << k << ", the paper's Eqs. (8)-(9) as printed | " << num(paper["eqs8_9_printed"][k]["slope"])
+        << " | " << num(paper["eqs8_9_printed"][k]["intercept"]) << " | - |\n";
+  };
   const json& ln = fit["ln_fit"];
   if (ln.is_null()) {
     m << "\n## Eqs. (8)-(9): a, b = slope ln(PSR) + intercept\n\nNot computed: "
-      << text(fit["ln_fit_skipped"]) << ".\n";
+      << text(fit["ln_fit_skipped"]) << ". The paper's:\n\n| | slope | intercept | R^2 |\n|---|---|---|---|\n";
+    paper_lines();
   } else {
     m << "\n## Eqs. (8)-(9): a, b = slope ln(PSR) + intercept (" << ln["n"].get<std::size_t>()
       << " PSR values)\n\n| | slope | intercept | R^2 |\n|---|---|---|---|\n";
     for (const char* k : {"a", "b"})
       m << "| " << k << " | " << num(ln[k]["slope"]) << " | " << num(ln[k]["intercept"]) << " | "
         << num(ln[k]["r2"]) << " |\n";
+    paper_lines();
   }
   m << "\n## Validation: Eqs. (7)-(9) and (3) at held-out PSR\n";
   if (fit.contains("validation_skipped"))
@@ -303,10 +360,21 @@ std::string fit_markdown(const json& fit) {
         << " (about y = x; " << num(v["r2_linear"]) << " about the regression line), n = "
         << v["n"].get<std::size_t>() << "\n";
     }
-    m << "\n| FC | CN_m | Cu^m | G0/sigma0^(1/3) measured | predicted |\n|---|---|---|---|---|\n";
+    if (v.contains("table2")) {
+      const json& t = v["table2"];
+      m << "\nWith the paper's coefficients (" << text(t["coefficients"]) << "): a = " << num(t["a"])
+        << ", b = " << num(t["b"]) << ", "
+        << (t.contains("skipped") ? "R^2 not computed: " + text(t["skipped"])
+                                  : "R^2 = " + num(t["r2"]) + " (" + num(t["r2_linear"]) +
+                                        " about the regression line)")
+        << "; the paper's R^2 at PSR 9: " << num(paper["validation_r2_psr9"]) << ".\n";
+    }
+    m << "\n| FC | CN_m | Cu^m | G0/sigma0^(1/3) measured | predicted | predicted, Table 2 |\n"
+      << "|---|---|---|---|---|---|\n";
     for (const json& p : v["points"])
       m << "| " << num(p["fines_content"]) << " | " << num(p["CN_m"]) << " | " << num(p["Cu_m"]) << " | "
-        << num(p["G0_per_cbrt_sigma0"]) << " | " << num(p["predicted"]) << " |\n";
+        << num(p["G0_per_cbrt_sigma0"]) << " | " << num(p["predicted"]) << " | "
+        << cell(p, "predicted_table2") << " |\n";
   }
   m << "\n## e against Cu^m (Spearman rank correlation)\n\n| Cu^m from | rho | n | e falls monotonically |\n"
     << "|---|---|---|---|\n";
