@@ -690,3 +690,47 @@ TEST(Figures, ScriptDrawsEveryFigureFromASyntheticSweep) {
     EXPECT_EQ(slurp(png).substr(1, 3), "PNG") << png;
   }
 }
+
+// tools/rev_table.py on a synthetic summary of two PSR: it names each row below the size and
+// equilibrium criteria and each FC short of seeds, exits 1 for them, and prints the seeds' G0;
+// on complete rows it exits 0 and --cut writes exactly that PSR's rows.
+TEST(RevTable, ChecksCriteriaAndCoverageAndCutsOnePsr) {
+  const auto summary = [](bool complete) {
+    std::string s = "sample.psr,sample.fines_content,sample.seed,G0,void_ratio,CN_m,Np,box_over_dmax,"
+                    "box_over_d50,unbalanced_ratio,warnings,probe_quasi_static,cpu_s\n";
+    char buf[256];
+    for (double psr : {3.0, 4.45})
+      for (int k = 0; k <= 10; ++k)
+        for (int seed = 1; seed <= 2; ++seed) {
+          const bool short_box = !complete && psr == 3.0 && k == 4 && seed == 2;
+          // FC 70 %: seeds 16 MPa apart, 7.4 % of their mean (a third wanted), unless complete
+          const double g0 = 200e6 + 1e6 * k + (seed == 2 ? (!complete && k == 7 ? 16e6 : 2e6) : 0.0);
+          std::snprintf(buf, sizeof buf, "%g,%.1f,%d,%.17g,0.5,5.5,%d,%g,12.0,9.9e-06,,1,3600\n", psr,
+                        0.1 * k, seed, g0, 1000 + k, short_box ? 5.7 : 6.0);
+          s += buf;
+        }
+    return s;
+  };
+  const fs::path dir = scratch() / "rev_table";
+  const std::string script = "/usr/bin/python3 " + std::string(TAMP_SOURCE_DIR) + "/tools/rev_table.py ";
+  write_file(dir / "bad.csv", summary(false));
+  Result r = run(script, (dir / "bad.csv").string() + " --psr 3");
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_NE(r.err.find("walls FC 0.4 seed 2: box/d_max 5.70 < 5.8"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("walls FC 0.7: seeds differ by 7.4 % in G0, a third wanted"), std::string::npos) << r.err;
+  EXPECT_EQ(lines(r.err), 2) << r.err;
+  EXPECT_NE(r.out.find("| 70 | 1007 | 6.00 | 12.00 | 207.0/223.0 |"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("walls: 22 runs, 22.00 CPU h"), std::string::npos) << r.out;
+
+  write_file(dir / "good.csv", summary(true));
+  r = run(script, (dir / "good.csv").string() + " --psr 4.45 --cut " + (dir / "cut.csv").string());
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.err, "");
+  std::string expect = summary(true);
+  const std::string header = expect.substr(0, expect.find('\n') + 1);
+  expect = header + expect.substr(expect.find("\n4.45,") + 1);  // the PSR 4.45 rows, in order
+  EXPECT_EQ(slurp(dir / "cut.csv"), expect);
+  r = run(script, (dir / "good.csv").string() + " --psr 9");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("no row at PSR 9"), std::string::npos) << r.err;
+}
