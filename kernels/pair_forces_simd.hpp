@@ -71,10 +71,9 @@ struct NoPartAfter {  // pair_forces_gathered's default: nothing after a part
 // part's thread computes the part's own pairs and sums its rows; after the barrier, thread u
 // adds slice u of every part's foreign pairs (those of later parts whose second member the
 // part owns, PairList::foreign_cut), so that no thread waits while another adds them all.
-// Mindlin models: a chunk of pairs at a time, the chunk's rows summed while its outputs are in
-// L1, so the torque factors never go to memory (only those of pairs gathered across a part
-// boundary). Frictionless: the part's pairs, then its rows (all the outputs go to memory
-// anyway; chunking measured slower), one region instead of two. A part that had fewer
+// A chunk of pairs at a time, the chunk's rows summed while its outputs are in L1: the sums
+// read no pair output back from memory, and the torque factors of the Mindlin models never go
+// there (only those of pairs gathered across a part boundary). A part that had fewer
 // touching pairs than particles at the last step (detail::sparse_part on the previous fn)
 // computes its pairs and then sums only the touching ones, as gather_forces does. Pair
 // forces, springs and fn are stored as by pair_forces_fast.
@@ -106,7 +105,6 @@ bool pair_forces_gathered(const PairList& list, ParticleStore& ps, const Domain&
                         list.foreign_split.size() == list.foreign_cut.size();
   if (W <= 0 || !parts_ok || kFusedChunk % W != 0) return false;
   const detail::GatherView v(list, st, ps);
-  const bool one_pass = gather_one_pass(list, T);
   const std::int64_t* ps0 = list.part_start.data();
   const std::int64_t parts = static_cast<std::int64_t>(list.part_start.size()) - 1;
   double* const keep[4] = {st.qx.data(), st.qy.data(), st.qz.data(), st.ov.data()};
@@ -143,25 +141,19 @@ bool pair_forces_gathered(const PairList& list, ParticleStore& ps, const Domain&
           v.touching_rows<T>(parts, b0, b1);
           return;
         }
-        if constexpr (!T) {  // all outputs go to memory anyway: the part's pairs, then rows
-          kernel(P0, P1, keep, 0, [](auto...) {});
-          if (one_pass) v.rows<false, true, false>(t, parts, b0, b1);
-          else v.rows<false, false, false>(t, parts, b0, b1);
-        } else {
-          constexpr std::int64_t kBuf = kFusedChunk + 64;
-          // Torque factors and overlaps, rows kBuf apart: the walk reads all four from one
-          // base register.
-          alignas(64) double buf[4][kBuf];
-          double* const q[4] = {buf[0], buf[1], buf[2], buf[3]};
-          detail::RowWalk<T, kBuf> w(v, b0, b1, parts);
-          auto walk = [&](std::int64_t p0, std::int64_t p1, const double* const* qq,
-                          std::int64_t qoff, double* const* kp) { w.pairs(p0, p1, qq, qoff, kp); };
-          for (std::int64_t q0 = P0, q1; q0 < P1; q0 = q1) {
-            q1 = std::min(P1, (q0 / kFusedChunk + 1) * kFusedChunk);
-            kernel(q0, q1, q, q0 / 64 * 64, walk);
-          }
-          w.finish();
+        constexpr std::int64_t kBuf = kFusedChunk + 64;
+        // Torque factors and overlaps, rows kBuf apart: the walk reads all four from one
+        // base register (Mindlin models; the frictionless kernel leaves them alone).
+        alignas(64) double buf[4][kBuf];
+        double* const q[4] = {buf[0], buf[1], buf[2], buf[3]};
+        detail::RowWalk<T, kBuf> w(v, b0, b1, parts);
+        auto walk = [&](std::int64_t p0, std::int64_t p1, const double* const* qq,
+                        std::int64_t qoff, double* const* kp) { w.pairs(p0, p1, qq, qoff, kp); };
+        for (std::int64_t q0 = P0, q1; q0 < P1; q0 = q1) {
+          q1 = std::min(P1, (q0 / kFusedChunk + 1) * kFusedChunk);
+          kernel(q0, q1, q, q0 / 64 * 64, walk);
         }
+        w.finish();
       };
   // Slice u of every part's foreign pairs, then what else adds to the slice's particles.
   const std::int64_t* cut = list.foreign_cut.data();
