@@ -233,3 +233,38 @@ INSTANTIATE_TEST_SUITE_P(
     Mixtures, CliRegression,
     ::testing::Values(Golden{"configs/ci/tiny.toml", "tests/data/regression_tiny.json", 0.05, 0.02, 0.05},
                       Golden{"configs/ci/regression2k.toml", "tests/data/regression_2k.json", 0.05, 0.03, 0.01}));
+
+// The committed grid on representative samples reruns from its configs, as a reader checks it:
+// one point of docs/reproduction/rev/summary_psr2.csv (PSR 2, FC 50 %, seed 1: 2934 spheres,
+// about 10 s), run as `tamp run configs/paper/base.toml` with the grid's overrides
+// (configs/paper/grid_rev.toml), on two threads. Under the toolchain that made the data (gcc
+// 12.2, glibc 2.36) every number below must agree to the bit: a change that moves them makes
+// the committed grid unreproducible, and must say so. Another toolchain gets the seed-scatter
+// band of the representative PSR 2 samples (seeds 1 and 2 within 2.6 % in G0).
+TEST(ReproductionData, RevPointRerunsToTheCommittedBits) {
+  const auto rows =
+      tamp::test::read_csv(std::string(TAMP_SOURCE_DIR) + "/docs/reproduction/rev/summary_psr2.csv");
+  const std::map<std::string, std::string>* row = nullptr;
+  for (const auto& r : rows)
+    if (r.at("sample.fines_content") == "0.5" && r.at("sample.seed") == "1") row = &r;
+  ASSERT_NE(row, nullptr);
+  const fs::path out = scratch() / "rev_psr2_fc50_s1.h5";
+  const Result r = run("run " + std::string(TAMP_SOURCE_DIR) +
+                       "/configs/paper/base.toml --set sample.particles=rev "
+                       "--set prepare.max_steps=10000000 --set sample.psr=2.0 "
+                       "--set sample.fines_content=0.5 --set sample.seed=1 --threads 2 -o " +
+                       out.string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out.substr(r.out.rfind('{')));
+  if (toolchain() == "GNU 12.2.0, glibc 2.36") {
+    for (const char* k : {"G0", "void_ratio", "CN_m", "box_over_dmax", "box_over_d50",
+                          "unbalanced_ratio", "Np", "Nc", "steps_compress", "steps_probe"})
+      EXPECT_EQ(j[k].get<double>(), std::stod(row->at(k))) << k << " = " << j[k].dump()
+                                                           << ", committed " << row->at(k);
+  } else {
+    std::cout << "ReproductionData: built with " << toolchain()
+              << ", not the data's GNU 12.2.0, glibc 2.36: seed-scatter band only\n";
+    EXPECT_NEAR(j["G0"].get<double>() / std::stod(row->at("G0")), 1.0, 0.05);
+    EXPECT_NEAR(j["void_ratio"].get<double>() / std::stod(row->at("void_ratio")), 1.0, 0.03);
+  }
+}

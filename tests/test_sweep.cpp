@@ -36,6 +36,7 @@ using namespace tamp;
 namespace {
 using Result = tamp::test::CliResult;
 using tamp::test::scratch;
+using tamp::test::read_csv;
 using tamp::test::slurp;
 Result run(const std::string& args, const std::string& launcher = "") {
   return tamp::test::run_tamp(args, launcher);
@@ -78,36 +79,6 @@ std::set<std::string> files_with(const fs::path& dir, const std::string& ending)
       names.insert(n.substr(0, n.size() - ending.size()));
   }
   return names;
-}
-
-// summary.csv as rows of column -> cell (RFC 4180 quoting).
-std::vector<std::map<std::string, std::string>> read_csv(const fs::path& p) {
-  std::vector<std::vector<std::string>> records(1, std::vector<std::string>(1));
-  const std::string text = slurp(p);
-  bool quoted = false;
-  for (std::size_t k = 0; k < text.size(); ++k) {
-    const char c = text[k];
-    if (quoted && c == '"' && k + 1 < text.size() && text[k + 1] == '"')
-      records.back().back() += c, ++k;
-    else if (c == '"')
-      quoted = !quoted;
-    else if (!quoted && c == ',')
-      records.back().emplace_back();
-    else if (!quoted && c == '\n')
-      records.emplace_back(1);
-    else
-      records.back().back() += c;
-  }
-  if (records.back() == std::vector<std::string>(1)) records.pop_back();
-  std::vector<std::map<std::string, std::string>> rows;
-  for (std::size_t r = 1; r < records.size(); ++r) {
-    EXPECT_EQ(records[r].size(), records[0].size()) << p << " row " << r;
-    std::map<std::string, std::string> row;
-    for (std::size_t c = 0; c < records[0].size() && c < records[r].size(); ++c)
-      row[records[0][c]] = records[r][c];
-    rows.push_back(row);
-  }
-  return rows;
 }
 
 // Every run present exactly once, manifest all done, summary rows equal (but for the

@@ -6,8 +6,9 @@
 # libhdf5's own leaks on damaged files suppressed) are compiled in: apps/sanitizer_defaults.cpp.
 #   tools/sanitize.sh [ctest options...]      BUILD: env TAMP_ASAN_BUILD (default build-asan)
 # Left out, as the Release run covers them and under ASan each takes minutes: the end-to-end
-# runs of the stored regression samples, the resume-in-every-stage and SIGKILL sweeps, whole
-# sweeps (the full-disk ones too: FullDisk.* covers their write paths in one process), the
+# runs of the stored regression samples and of a committed representative point, the
+# resume-in-every-stage and SIGKILL sweeps, whole sweeps (the full-disk ones too: FullDisk.*
+# covers their write paths in one process), the
 # offload comparison (it needs the Release offload binary), and the checks of physics rather
 # than memory on prepared mixtures: linear against dynamic G0, FC 0/100 % within the seed
 # scatter, LAMMPS on tamp's packing, the quasi-static flags of a too-fast probe, and FIRE at
@@ -16,7 +17,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${TAMP_ASAN_BUILD:-build-asan}
-SKIP='CliRegression|ResumeInEachStage|CrashSafety.SigkillAtTwentyMoments|SweepRun\.|SweepFullDisk\.|Offload\.|AgreesWithDynamicProbeOnMixtureAtStrain1e6|GeneratedSamplesAgreeWithinSeedScatter|LammpsCheck\.|ProbeQuasiStaticFlagsKineticEnergyAndStressMeasuresApart|FireToleratesFastSpheresInFreeFlight'
+SKIP='CliRegression|ReproductionData\.|SweepMoreSeeds\.SeedThree|ResumeInEachStage|CrashSafety.SigkillAtTwentyMoments|SweepRun\.|SweepFullDisk\.|Offload\.|AgreesWithDynamicProbeOnMixtureAtStrain1e6|GeneratedSamplesAgreeWithinSeedScatter|LammpsCheck\.|ProbeQuasiStaticFlagsKineticEnergyAndStressMeasuresApart|FireToleratesFastSpheresInFreeFlight'
 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DTAMP_SANITIZE=ON -DTAMP_BENCH=OFF >/dev/null
 cmake --build "$BUILD" -j"$(nproc)" --target tamp tamp_tests
