@@ -208,6 +208,38 @@ void pair_forces_blocks_range(const PairList& list, const ParticleStore& ps,
   for (std::int64_t p = s0; p < s1; p += K::W) k(p, q[0], q[1], q[2], q[3], qoff);
 }
 
+// virial_terms_simd's blocks for one architecture: the branch as BlockKernel computes it (its
+// minimum image is min_image's to the bit: below a quarter of the length floor gives 0).
+template <class Arch>
+void virial_terms_blocks(const PairList& list, const ParticleStore& ps, const Domain& domain,
+                         const PairState& st, std::int64_t s0, std::int64_t s1,
+                         double* const* t) {
+  using B = xsimd::batch<double, Arch>;
+  constexpr std::int64_t W = static_cast<std::int64_t>(B::size);
+  using Lanes = std::make_index_sequence<B::size>;
+  const MinImage box(domain);
+  const B lx(box.lx), ly(box.ly), lz(box.lz), half(0.5);
+  const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
+  const double *fx = st.fx.data(), *fy = st.fy.data(), *fz = st.fz.data();
+  for (std::int64_t p = s0; p < s1; p += W) {
+    const FirstMembers<Arch> gi(list.pair_i.data() + p, ps.n);
+    const std::int32_t* J = list.pair_j.data() + p;
+    auto gj = [&](const double* a) {
+      return make_batch<B>([&](std::size_t l) { return a[J[l]]; }, Lanes{});
+    };
+    B dx = gj(x) - gi(x);
+    B dy = gj(y) - gi(y);
+    B dz = gj(z) - gi(z);
+    if (box.px) dx = dx - lx * xsimd::floor(dx / lx + half);
+    if (box.py) dy = dy - ly * xsimd::floor(dy / ly + half);
+    if (box.pz) dz = dz - lz * xsimd::floor(dz / lz + half);
+    const std::int64_t k = p - s0;
+    ((-B::load_unaligned(fx + p)) * dx).store_unaligned(t[0] + k);
+    ((-B::load_unaligned(fy + p)) * dy).store_unaligned(t[1] + k);
+    ((-B::load_unaligned(fz + p)) * dz).store_unaligned(t[2] + k);
+  }
+}
+
 }  // namespace tamp::simd_detail
 
 // Explicit instantiations for one architecture, in that architecture's translation unit:
@@ -235,6 +267,11 @@ void pair_forces_blocks_range(const PairList& list, const ParticleStore& ps,
   }                                                                                           \
   std::int64_t fn_name##_lanes() {                                                            \
     return static_cast<std::int64_t>(xsimd::batch<double, Arch>::size);                       \
+  }                                                                                           \
+  void fn_name##_virial(const PairList& l, const ParticleStore& ps, const Domain& d,          \
+                        const PairState& st, std::int64_t s0, std::int64_t s1,                \
+                        double* const* t) {                                                   \
+    virial_terms_blocks<Arch>(l, ps, d, st, s0, s1, t);                                       \
   }                                                                                           \
   TAMP_CONTACT_MODELS(TAMP_SIMD_INSTANTIATE_MODEL, Arch, fn_name)                             \
   }

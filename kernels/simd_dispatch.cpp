@@ -14,7 +14,9 @@ namespace simd_detail {
   void fn_name##_range(const PairList&, const ParticleStore&, const Domain&,            \
                        const HertzMaterial&, double, PairState&, std::int64_t,          \
                        std::int64_t, double* const*, std::int64_t);                     \
-  std::int64_t fn_name##_lanes();
+  std::int64_t fn_name##_lanes();                                                        \
+  void fn_name##_virial(const PairList&, const ParticleStore&, const Domain&,            \
+                        const PairState&, std::int64_t, std::int64_t, double* const*);
 TAMP_SIMD_DECLARE(blocks_sse2)
 TAMP_SIMD_DECLARE(blocks_avx2)
 TAMP_SIMD_DECLARE(blocks_avx512f)
@@ -102,6 +104,16 @@ void pair_forces_simd_range(const PairList& l, const ParticleStore& ps, const Do
       return simd_detail::blocks_avx2_range<Model>(l, ps, d, m, dt, st, s0, s1, q, qoff);
     case simd_detail::Isa::sse2:
       return simd_detail::blocks_sse2_range<Model>(l, ps, d, m, dt, st, s0, s1, q, qoff);
+  }
+}
+
+void virial_terms_simd(const PairList& l, const ParticleStore& ps, const Domain& d,
+                       const PairState& st, std::int64_t s0, std::int64_t s1, double* const* t,
+                       const char* isa) {
+  switch (isa_from_name(isa)) {
+    case simd_detail::Isa::avx512f: return simd_detail::blocks_avx512f_virial(l, ps, d, st, s0, s1, t);
+    case simd_detail::Isa::avx2: return simd_detail::blocks_avx2_virial(l, ps, d, st, s0, s1, t);
+    case simd_detail::Isa::sse2: return simd_detail::blocks_sse2_virial(l, ps, d, st, s0, s1, t);
   }
 }
 

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "kernels/pair_forces_simd.hpp"
 #include "scratch_dir.hpp"
 #include "runtime/io/result_io.hpp"
 #include "runtime/measure/measure.hpp"
@@ -347,4 +348,36 @@ TEST(PeriodicServo, FccCrystalReachesTheTargetWithDynamicsAndFire) {
   }
   EXPECT_NEAR(j[0]["G0"].get<double>() / j[1]["G0"].get<double>(), 1.0, 1e-4);
   std::filesystem::remove_all(dir);
+}
+
+// The cell's FIRE forces read the contact stress's diagonal every step from its own loop
+// (love_weber_normal_stresses): it must be the full tensor's diagonal to the bit, on random
+// overlapping mixtures whose lists hold touching and apart pairs, in the cell and between
+// walls, for both contact models.
+TEST(PeriodicCell, NormalStressesAreTheStressTensorsDiagonalToTheBit) {
+  for (const bool periodic : {true, false})
+    for (const ContactModel m : {ContactModel::Frictionless, ContactModel::MindlinNoSlip})
+      for (const std::uint64_t seed : {1u, 2u}) {
+        Scene s = test::random_mixture(periodic, seed, m);
+        s.dt = 1e-8;
+        s.rebuild();
+        s.compute_forces();
+        std::int64_t touching = 0;
+        for (const double fn : s.state.fn) touching += fn > 0.0;
+        ASSERT_GT(touching, 100);
+        ASSERT_LT(touching, s.list.size() - 100);  // apart pairs too
+        const Mat3 full = love_weber_stress(s, false);
+        // Its terms from each SIMD kernel this CPU runs, and from the scalar loop alone.
+        for (const char* isa : {"", "sse2", "avx2", "avx512f", "scalar"}) {
+          if (*isa && std::string(isa) != "scalar" && !simd_arch_available(isa)) continue;
+          s.simd = std::string(isa) != "scalar";
+          s.simd_isa = s.simd ? isa : "";
+          const std::array<double, 3> diag = love_weber_normal_stresses(s);
+          for (int a = 0; a < 3; ++a) {
+            EXPECT_NE(diag[a], 0.0);
+            EXPECT_EQ(diag[a], full[a][a]) << "axis " << a << ", periodic " << periodic
+                                           << ", seed " << seed << ", isa '" << isa << "'";
+          }
+        }
+      }
 }

@@ -1,9 +1,10 @@
 #include "runtime/measure/reductions.hpp"
 
+#include <algorithm>
 #include <cmath>
-#include <type_traits>
 
 #include "kernels/contact_law.hpp"
+#include "kernels/pair_forces_simd.hpp"
 #include "kernels/parallel.hpp"
 
 namespace tamp {
@@ -100,36 +101,70 @@ double unbalanced_ratio(const Scene& s) {
 }
 
 namespace {
-// The contact part of V times the Love-Weber stress: all nine components, or the diagonal only
-// (three sums instead of nine; each component is summed in the same blocks and order either
-// way, so the diagonal is the same to the bit).
-template <bool Diagonal>
-auto contact_virial(const Scene& s) {
-  using Sum = std::conditional_t<Diagonal, Sum3, Sum9>;
+// The contact part of V times the Love-Weber stress, all nine components.
+Sum9 contact_virial(const Scene& s) {
   const MinImage box(s.domain);
   // Raw pointers: through the Scene the loop reloads every vector's data each pair.
   const double *fn = s.state.fn.data(), *fx = s.state.fx.data(), *fy = s.state.fy.data(),
                *fz = s.state.fz.data();
   const double *x = s.ps.x.data(), *y = s.ps.y.data(), *z = s.ps.z.data();
   const std::int32_t *pi = s.list.pair_i.data(), *pj = s.list.pair_j.data();
-  return block_sum<Sum>(s.list.size(), [=](std::int64_t p) {
-    Sum r;
+  return block_sum<Sum9>(s.list.size(), [=](std::int64_t p) {
+    Sum9 r;
     if (fn[p] <= 0.0) return r;
     const std::array<double, 3> l = pair_branch(x, y, z, pi[p], pj[p], box);
     const double f[3] = {-fx[p], -fy[p], -fz[p]};  // force on j
-    if constexpr (Diagonal) {
-      r.a = f[0] * l[0], r.b = f[1] * l[1], r.c = f[2] * l[2];
-    } else {
-      for (int a = 0; a < 3; ++a)
-        for (int b = 0; b < 3; ++b) r.m[3 * a + b] = f[a] * l[b];
-    }
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) r.m[3 * a + b] = f[a] * l[b];
     return r;
   });
+}
+
+// Its diagonal, each component summed in the same blocks and order with the same operands, so
+// the same bits as contact_virial's: written for the FIRE steps of the periodic cell, which
+// take it every step. Each block's terms first (the SIMD kernel's lanes, the scalar branch
+// for the rest), then their sums in pair order, a contact selected without a branch (touching
+// and apart pairs alternate unpredictably in the list; an apart pair adds +0, as
+// contact_virial's empty term does).
+Sum3 contact_normal_virial(const Scene& s) {
+  const MinImage box(s.domain);
+  const double *fn = s.state.fn.data(), *fx = s.state.fx.data(), *fy = s.state.fy.data(),
+               *fz = s.state.fz.data();
+  const double *x = s.ps.x.data(), *y = s.ps.y.data(), *z = s.ps.z.data();
+  const std::int32_t *pi = s.list.pair_i.data(), *pj = s.list.pair_j.data();
+  const std::int64_t n = s.list.size(), nb = detail::reduce_blocks(n);
+  const char* isa = s.simd_isa.c_str();
+  const std::int64_t lanes = s.simd ? simd_lanes(isa) : 0;
+  std::vector<Sum3> partial(static_cast<std::size_t>(nb > 0 ? nb : 1));
+  Sum3* out = partial.data();
+  const Scene* sp = &s;
+  parallel_for(nb, [=](std::int64_t b) {
+    alignas(64) double t[3][kReduceBlock];
+    const std::int64_t p0 = b * kReduceBlock, e = std::min(p0 + kReduceBlock, n);
+    const std::int64_t s1 = lanes > 0 ? p0 + (e - p0) / lanes * lanes : p0;
+    if (s1 > p0) {
+      double* const terms[3] = {t[0], t[1], t[2]};
+      virial_terms_simd(sp->list, sp->ps, sp->domain, sp->state, p0, s1, terms, isa);
+    }
+    for (std::int64_t p = s1; p < e; ++p) {
+      const std::array<double, 3> l = pair_branch(x, y, z, pi[p], pj[p], box);
+      t[0][p - p0] = -fx[p] * l[0], t[1][p - p0] = -fy[p] * l[1], t[2][p - p0] = -fz[p] * l[2];
+    }
+    double a = 0, bb = 0, c = 0;
+    for (std::int64_t p = p0; p < e; ++p) {
+      const bool touching = fn[p] > 0.0;
+      a += touching ? t[0][p - p0] : 0.0;
+      bb += touching ? t[1][p - p0] : 0.0;
+      c += touching ? t[2][p - p0] : 0.0;
+    }
+    out[b] = Sum3{a, bb, c};
+  });
+  return detail::add_in_order(partial, nb);
 }
 }  // namespace
 
 Mat3 love_weber_stress(const Scene& s, bool include_walls) {
-  Sum9 t = contact_virial<false>(s);
+  Sum9 t = contact_virial(s);
   if (include_walls && s.has_walls) {
     Sum9 w = block_sum<Sum9>(static_cast<std::int64_t>(s.wall_fn.size()), [&](std::int64_t k) {
       Sum9 r;
@@ -148,7 +183,7 @@ Mat3 love_weber_stress(const Scene& s, bool include_walls) {
 }
 
 std::array<double, 3> love_weber_normal_stresses(const Scene& s) {
-  const Sum3 t = contact_virial<true>(s);
+  const Sum3 t = contact_normal_virial(s);
   const double v = s.volume();
   return {t.a / v, t.b / v, t.c / v};
 }
