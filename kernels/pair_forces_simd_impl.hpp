@@ -3,6 +3,7 @@
 // indices do not fit xsimd's batch types, and are no faster on the CPUs measured), except a
 // block's first members where FirstMembers can permute one contiguous load.
 #pragma once
+#include <array>
 #include <cstdint>
 #include <type_traits>
 #include <utility>
@@ -60,6 +61,23 @@ struct FirstMembers {
   }
 };
 
+// The branch from the first to the second member of a block's pairs (gi, gj: the members'
+// values of an array), the minimum image exactly as min_image() does it: below a quarter of
+// the length floor gives 0, so every lane is pair_branch's to the bit.
+template <class B, class GI, class GJ>
+[[gnu::always_inline]] inline std::array<B, 3> block_branch(const GI& gi, const GJ& gj,
+                                                            const double* x, const double* y,
+                                                            const double* z, const MinImage& box) {
+  const B half(0.5), lx(box.lx), ly(box.ly), lz(box.lz);
+  B dx = gj(x) - gi(x);
+  B dy = gj(y) - gi(y);
+  B dz = gj(z) - gi(z);
+  if (box.px) dx = dx - lx * xsimd::floor(dx / lx + half);
+  if (box.py) dy = dy - ly * xsimd::floor(dy / ly + half);
+  if (box.pz) dz = dz - lz * xsimd::floor(dz / lz + half);
+  return {dx, dy, dz};
+}
+
 // Pairs ahead whose second members' particle data a block prefetches: far enough for the lines
 // to arrive, near enough to stay cached. Only Hertz-Mindlin (ten arrays gathered per second
 // member) above 4 MiB of gathered particle data (52 000 spheres): below that the data stay in
@@ -99,7 +117,6 @@ struct BlockKernel {
                                          double* ovo, std::int64_t qoff) const {
     const B cn(cn_), ct(ct_), mu(mu_);
     const B zero(0.0), one(1.0), half(0.5), dtb(dt_), apart(-0.0);  // fn of a pair apart
-    const B lx(box.lx), ly(box.ly), lz(box.lz);
     const std::int64_t pq = p - qoff;
     const std::int32_t* I = pi + p;
     const std::int32_t* J = pj + p;
@@ -116,13 +133,7 @@ struct BlockKernel {
     auto gj = [&](const double* a) {
       return make_batch<B>([&](std::size_t l) { return a[J[l]]; }, Lanes{});
     };
-    // Relative position, min image exactly as min_image() does it.
-    B dx = gj(x) - gi(x);
-    B dy = gj(y) - gi(y);
-    B dz = gj(z) - gi(z);
-    if (box.px) dx = dx - lx * xsimd::floor(dx / lx + half);
-    if (box.py) dy = dy - ly * xsimd::floor(dy / ly + half);
-    if (box.pz) dz = dz - lz * xsimd::floor(dz / lz + half);
+    const auto [dx, dy, dz] = block_branch<B>(gi, gj, x, y, z, box);
     const B ri = gi(r);
     const B rj = gj(r);
     const B rsum = ri + rj;
@@ -208,8 +219,7 @@ void pair_forces_blocks_range(const PairList& list, const ParticleStore& ps,
   for (std::int64_t p = s0; p < s1; p += K::W) k(p, q[0], q[1], q[2], q[3], qoff);
 }
 
-// virial_terms_simd's blocks for one architecture: the branch as BlockKernel computes it (its
-// minimum image is min_image's to the bit: below a quarter of the length floor gives 0).
+// virial_terms_simd's blocks for one architecture: the branch as BlockKernel computes it.
 template <class Arch>
 void virial_terms_blocks(const PairList& list, const ParticleStore& ps, const Domain& domain,
                          const PairState& st, std::int64_t s0, std::int64_t s1,
@@ -218,7 +228,6 @@ void virial_terms_blocks(const PairList& list, const ParticleStore& ps, const Do
   constexpr std::int64_t W = static_cast<std::int64_t>(B::size);
   using Lanes = std::make_index_sequence<B::size>;
   const MinImage box(domain);
-  const B lx(box.lx), ly(box.ly), lz(box.lz), half(0.5);
   const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
   const double *fx = st.fx.data(), *fy = st.fy.data(), *fz = st.fz.data();
   for (std::int64_t p = s0; p < s1; p += W) {
@@ -227,12 +236,7 @@ void virial_terms_blocks(const PairList& list, const ParticleStore& ps, const Do
     auto gj = [&](const double* a) {
       return make_batch<B>([&](std::size_t l) { return a[J[l]]; }, Lanes{});
     };
-    B dx = gj(x) - gi(x);
-    B dy = gj(y) - gi(y);
-    B dz = gj(z) - gi(z);
-    if (box.px) dx = dx - lx * xsimd::floor(dx / lx + half);
-    if (box.py) dy = dy - ly * xsimd::floor(dy / ly + half);
-    if (box.pz) dz = dz - lz * xsimd::floor(dz / lz + half);
+    const auto [dx, dy, dz] = block_branch<B>(gi, gj, x, y, z, box);
     const std::int64_t k = p - s0;
     ((-B::load_unaligned(fx + p)) * dx).store_unaligned(t[0] + k);
     ((-B::load_unaligned(fy + p)) * dy).store_unaligned(t[1] + k);
