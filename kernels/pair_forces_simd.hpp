@@ -40,9 +40,10 @@ void pair_forces_simd_range(const PairList& list, const ParticleStore& ps, const
                             const char* isa = nullptr);
 
 // The diagonal terms of the contact virial of pairs [s0, s1) (multiples of simd_lanes(isa),
-// which must be > 0): t[a][p - s0] = -f_a l_a, f the pair's stored force (st.fx, fy, fz) and
-// l the branch from its first to its second member with the minimum image, lane by lane the
-// scalar pair_branch and product, so the same bits (runtime/measure/reductions.cpp sums them).
+// which must be > 0): t[a][p - s0] = -f_a l_a for a touching pair (st.fn > 0), +0 for the
+// others; f the pair's stored force (st.fx, fy, fz) and l the branch from its first to its
+// second member with the minimum image, lane by lane the scalar pair_branch and product, so
+// the same bits (runtime/measure/reductions.cpp sums them).
 void virial_terms_simd(const PairList& list, const ParticleStore& ps, const Domain& domain,
                        const PairState& st, std::int64_t s0, std::int64_t s1, double* const* t,
                        const char* isa = nullptr);

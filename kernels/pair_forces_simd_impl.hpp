@@ -229,7 +229,8 @@ void virial_terms_blocks(const PairList& list, const ParticleStore& ps, const Do
   using Lanes = std::make_index_sequence<B::size>;
   const MinImage box(domain);
   const double *x = ps.x.data(), *y = ps.y.data(), *z = ps.z.data();
-  const double *fx = st.fx.data(), *fy = st.fy.data(), *fz = st.fz.data();
+  const double *fx = st.fx.data(), *fy = st.fy.data(), *fz = st.fz.data(), *fn = st.fn.data();
+  const B zero(0.0);
   for (std::int64_t p = s0; p < s1; p += W) {
     const FirstMembers<Arch> gi(list.pair_i.data() + p, ps.n);
     const std::int32_t* J = list.pair_j.data() + p;
@@ -238,9 +239,10 @@ void virial_terms_blocks(const PairList& list, const ParticleStore& ps, const Do
     };
     const auto [dx, dy, dz] = block_branch<B>(gi, gj, x, y, z, box);
     const std::int64_t k = p - s0;
-    ((-B::load_unaligned(fx + p)) * dx).store_unaligned(t[0] + k);
-    ((-B::load_unaligned(fy + p)) * dy).store_unaligned(t[1] + k);
-    ((-B::load_unaligned(fz + p)) * dz).store_unaligned(t[2] + k);
+    const auto touching = B::load_unaligned(fn + p) > zero;
+    xsimd::select(touching, (-B::load_unaligned(fx + p)) * dx, zero).store_unaligned(t[0] + k);
+    xsimd::select(touching, (-B::load_unaligned(fy + p)) * dy, zero).store_unaligned(t[1] + k);
+    xsimd::select(touching, (-B::load_unaligned(fz + p)) * dz, zero).store_unaligned(t[2] + k);
   }
 }
 

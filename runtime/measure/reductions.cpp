@@ -123,9 +123,9 @@ Sum9 contact_virial(const Scene& s) {
 // Its diagonal, each component summed in the same blocks and order with the same operands, so
 // the same bits as contact_virial's: written for the FIRE steps of the periodic cell, which
 // take it every step. Each block's terms first (the SIMD kernel's lanes, the scalar branch
-// for the rest), then their sums in pair order, a contact selected without a branch (touching
-// and apart pairs alternate unpredictably in the list; an apart pair adds +0, as
-// contact_virial's empty term does).
+// for the rest), +0 for a pair apart as contact_virial's empty term, selected without a branch
+// (touching and apart pairs alternate unpredictably in the list); then their sums in pair
+// order.
 Sum3 contact_normal_virial(const Scene& s) {
   const MinImage box(s.domain);
   const double *fn = s.state.fn.data(), *fx = s.state.fx.data(), *fy = s.state.fy.data(),
@@ -148,15 +148,13 @@ Sum3 contact_normal_virial(const Scene& s) {
     }
     for (std::int64_t p = s1; p < e; ++p) {
       const std::array<double, 3> l = pair_branch(x, y, z, pi[p], pj[p], box);
-      t[0][p - p0] = -fx[p] * l[0], t[1][p - p0] = -fy[p] * l[1], t[2][p - p0] = -fz[p] * l[2];
+      const bool touching = fn[p] > 0.0;
+      t[0][p - p0] = touching ? -fx[p] * l[0] : 0.0;
+      t[1][p - p0] = touching ? -fy[p] * l[1] : 0.0;
+      t[2][p - p0] = touching ? -fz[p] * l[2] : 0.0;
     }
     double a = 0, bb = 0, c = 0;
-    for (std::int64_t p = p0; p < e; ++p) {
-      const bool touching = fn[p] > 0.0;
-      a += touching ? t[0][p - p0] : 0.0;
-      bb += touching ? t[1][p - p0] : 0.0;
-      c += touching ? t[2][p - p0] : 0.0;
-    }
+    for (std::int64_t p = p0; p < e; ++p) a += t[0][p - p0], bb += t[1][p - p0], c += t[2][p - p0];
     out[b] = Sum3{a, bb, c};
   });
   return detail::add_in_order(partial, nb);
