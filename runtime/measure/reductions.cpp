@@ -133,19 +133,25 @@ Sum3 contact_normal_virial(const Scene& s) {
   const double *x = s.ps.x.data(), *y = s.ps.y.data(), *z = s.ps.z.data();
   const std::int32_t *pi = s.list.pair_i.data(), *pj = s.list.pair_j.data();
   const std::int64_t n = s.list.size(), nb = detail::reduce_blocks(n);
-  const char* isa = s.simd_isa.c_str();
+  [[maybe_unused]] const char* isa = s.simd_isa.c_str();
+#if defined(TAMP_OFFLOAD)
+  const std::int64_t lanes = 0;  // the offload build has no host SIMD kernels
+#else
   const std::int64_t lanes = s.simd ? simd_lanes(isa) : 0;
+#endif
   std::vector<Sum3> partial(static_cast<std::size_t>(nb > 0 ? nb : 1));
   Sum3* out = partial.data();
-  const Scene* sp = &s;
+  [[maybe_unused]] const Scene* sp = &s;
   parallel_for(nb, [=](std::int64_t b) {
     alignas(64) double t[3][kReduceBlock];
     const std::int64_t p0 = b * kReduceBlock, e = std::min(p0 + kReduceBlock, n);
     const std::int64_t s1 = lanes > 0 ? p0 + (e - p0) / lanes * lanes : p0;
+#if !defined(TAMP_OFFLOAD)
     if (s1 > p0) {
       double* const terms[3] = {t[0], t[1], t[2]};
       virial_terms_simd(sp->list, sp->ps, sp->domain, sp->state, p0, s1, terms, isa);
     }
+#endif
     for (std::int64_t p = s1; p < e; ++p) {
       const std::array<double, 3> l = pair_branch(x, y, z, pi[p], pj[p], box);
       const bool touching = fn[p] > 0.0;
