@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -236,11 +237,14 @@ INSTANTIATE_TEST_SUITE_P(
 
 // The committed grid on representative samples reruns from its configs, as a reader checks it:
 // one point of docs/reproduction/rev/summary_psr2.csv (PSR 2, FC 50 %, seed 1: 2934 spheres,
-// about 10 s), run as `tamp run configs/paper/base.toml` with the grid's overrides
-// (configs/paper/grid_rev.toml), on two threads. Under the toolchain that made the data (gcc
+// about 10 CPU s), run as `tamp run configs/paper/base.toml` with the grid's overrides
+// (configs/paper/grid_rev.toml), on one thread as the sweep ran it: under `ctest -j2` two
+// threads only contend with the other tests. Under the toolchain that made the data (gcc
 // 12.2, glibc 2.36) every number below must agree to the bit: a change that moves them makes
 // the committed grid unreproducible, and must say so. Another toolchain gets the seed-scatter
-// band of the representative PSR 2 samples (seeds 1 and 2 within 2.6 % in G0).
+// band of the representative PSR 2 samples (seeds 1 and 2 within 2.6 % in G0). The step cap,
+// 2.5 times the committed preparation, only makes a trajectory that went astray fail in
+// seconds instead of running to the test's timeout; it is not reached on the committed path.
 TEST(ReproductionData, RevPointRerunsToTheCommittedBits) {
   const auto rows =
       tamp::test::read_csv(std::string(TAMP_SOURCE_DIR) + "/docs/reproduction/rev/summary_psr2.csv");
@@ -249,10 +253,11 @@ TEST(ReproductionData, RevPointRerunsToTheCommittedBits) {
     if (r.at("sample.fines_content") == "0.5" && r.at("sample.seed") == "1") row = &r;
   ASSERT_NE(row, nullptr);
   const fs::path out = scratch() / "rev_psr2_fc50_s1.h5";
+  const long cap = std::lround(2.5 * std::stod(row->at("steps_compress")));
   const Result r = run("run " + std::string(TAMP_SOURCE_DIR) +
                        "/configs/paper/base.toml --set sample.particles=rev "
-                       "--set prepare.max_steps=10000000 --set sample.psr=2.0 "
-                       "--set sample.fines_content=0.5 --set sample.seed=1 --threads 2 -o " +
+                       "--set prepare.max_steps=" + std::to_string(cap) + " --set sample.psr=2.0 "
+                       "--set sample.fines_content=0.5 --set sample.seed=1 --threads 1 -o " +
                        out.string());
   ASSERT_EQ(r.status, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out.substr(r.out.rfind('{')));
