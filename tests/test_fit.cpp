@@ -689,6 +689,15 @@ TEST(Figures, ScriptDrawsEveryFigureFromASyntheticSweep) {
     EXPECT_GT(fs::file_size(png), 5000u) << png;
     EXPECT_EQ(slurp(png).substr(1, 3), "PNG") << png;
   }
+  // The summary named as a CSV file: the same figures but Fig. 2, which needs the runs' files.
+  const fs::path out_csv = scratch() / "figs_out_csv";
+  const Result c = run("MPLBACKEND=Agg /usr/bin/python3", std::string(TAMP_SOURCE_DIR) + "/tools/figures.py " +
+                                                              (dir / "summary.csv").string() + " -o " + out_csv.string());
+  ASSERT_EQ(c.status, 0) << c.err;
+  EXPECT_FALSE(fs::exists(out_csv / "fig02_psd.png"));
+  EXPECT_NE(c.err.find("skipped: Fig. 2: no sweep directory"), std::string::npos) << c.err;
+  for (const char* name : {"fig04_G0_vs_FC", "fig11_ab_vs_PSR", "fig12_predicted_vs_measured"})
+    EXPECT_EQ(slurp(out_csv / (std::string(name) + ".png")).substr(1, 3), "PNG") << name;
 }
 
 // tools/rev_table.py on a synthetic summary of two PSR: it names each row below the size and
@@ -730,6 +739,18 @@ TEST(RevTable, ChecksCriteriaAndCoverageAndCutsOnePsr) {
   const std::string header = expect.substr(0, expect.find('\n') + 1);
   expect = header + expect.substr(expect.find("\n4.45,") + 1);  // the PSR 4.45 rows, in order
   EXPECT_EQ(slurp(dir / "cut.csv"), expect);
+  // --png draws the PSR beside another summary; a path it cannot write is one line and exit 2.
+  r = run("MPLBACKEND=Agg " + script, (dir / "good.csv").string() + " --psr 3 --periodic " +
+                                          (dir / "good.csv").string() + " --png " + (dir / "psr3.png").string());
+  EXPECT_EQ(r.status, 0) << r.err;
+  ASSERT_TRUE(fs::exists(dir / "psr3.png"));
+  EXPECT_GT(fs::file_size(dir / "psr3.png"), 5000u);
+  EXPECT_EQ(slurp(dir / "psr3.png").substr(1, 3), "PNG");
+  r = run("MPLBACKEND=Agg " + script, (dir / "good.csv").string() + " --psr 3 --png " +
+                                          (dir / "no_such_dir" / "psr3.png").string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_EQ(lines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("psr3.png: cannot write"), std::string::npos) << r.err;
   r = run(script, (dir / "good.csv").string() + " --psr 9");
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("no row at PSR 9"), std::string::npos) << r.err;

@@ -1,13 +1,14 @@
 #!/usr/bin/python3
 """Figures of the paper (Figs. 2, 4-12, 14) drawn from tamp's own sweep results.
 
-    tools/figures.py DIR [DIR...] [-o OUTDIR] [--fit FIT.json] [--counts-psr 7.5]
+    tools/figures.py DIR|SUMMARY.csv [...] [-o OUTDIR] [--fit FIT.json] [--counts-psr 7.5]
 
-Reads DIR/summary.csv of each sweep directory (one row per run: `tamp sweep`; several
-directories are drawn together, e.g. the fit grid and the PSR 9 validation), the /psd datasets
-of DIR/*.h5 (Fig. 2) and the `tamp fit` JSON (the first DIR's fit.json unless --fit; Figs. 9-12
-and 14). Writes one PNG per figure into OUTDIR (default: the first DIR's figures/), named like
-fig04_G0_vs_FC.png. Points are the mean
+Reads DIR/summary.csv of each sweep directory, or a summary CSV named directly (one row per
+run: `tamp sweep`; several are drawn together, e.g. the fit grid and the PSR 9 validation, or
+one committed CSV per PSR), the /psd datasets of DIR/*.h5 (Fig. 2; directories only) and the
+`tamp fit` JSON (fit.json beside the first argument's summary unless --fit; Figs. 9-12 and 14).
+Writes one PNG per figure into OUTDIR (default: figures/ beside the first argument's summary),
+named like fig04_G0_vs_FC.png. Points are the mean
 over seeds at each (PSR, FC) with +- one standard deviation as error bars where there are
 several seeds. Units: G0 in MPa, G0 / sigma0^(1/3) in MPa / kPa^(1/3) (the paper's), FC in %.
 Debian packages: python3-matplotlib, python3-h5py, python3-numpy.
@@ -303,19 +304,19 @@ def fig14_e_vs_cum(fit, outdir):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("dir", nargs="+",
-                    help="sweep directories with summary.csv (and the runs' .h5 files)")
-    ap.add_argument("-o", "--outdir", help="where the PNGs go (default: the first DIR's figures/)")
-    ap.add_argument("--fit", help="tamp fit JSON (default: the first DIR's fit.json)")
+                    help="sweep directories with summary.csv (and the runs' .h5 files), or summary CSV files")
+    ap.add_argument("-o", "--outdir", help="where the PNGs go (default: figures/ beside the first summary)")
+    ap.add_argument("--fit", help="tamp fit JSON (default: fit.json beside the first summary)")
     ap.add_argument("--counts-psr", type=float, default=7.5, help="PSR of Fig. 6 (nearest present)")
     args = ap.parse_args()
 
-    rows = []
+    rows, dirs = [], [d for d in args.dir if os.path.isdir(d)]
     for d in args.dir:
-        summary = os.path.join(d, "summary.csv")
+        summary = os.path.join(d, "summary.csv") if d in dirs else d
         if not os.path.isfile(summary):
             die(f"{summary}: no such file (run `tamp sweep` first)")
         rows += read_summary(summary)
-    first = args.dir[0]
+    first = args.dir[0] if args.dir[0] in dirs else os.path.dirname(args.dir[0]) or "."
     outdir = args.outdir or os.path.join(first, "figures")
     os.makedirs(outdir, exist_ok=True)
     written, skipped = [], []
@@ -324,7 +325,7 @@ def main():
         path, why = result if isinstance(result, tuple) else (result, None)
         (written.append(path) if path else skipped.append(why))
 
-    keep(fig02_psd(args.dir, outdir))
+    keep(fig02_psd(dirs, outdir) if dirs else (None, "Fig. 2: no sweep directory (the runs' .h5 files)"))
     keep(against_fc(collect(rows, lambda r: r["G0"] / 1e6), "$G_0$ (MPa)", "G0 against FC", outdir,
                     "fig04_G0_vs_FC"))
     keep(against_fc(collect(rows, lambda r: r["CN_m"]), "$CN_m$", "Mechanical coordination number",

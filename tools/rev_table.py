@@ -3,6 +3,7 @@
 
     tools/rev_table.py WALLS.csv --psr P [--periodic CELL.csv] [--before OLD.csv]
                        [--small SMALL.csv] [--cut OUT.csv] [--cell-cut OUT.csv]
+                       [--png OUT.png [--small-label TEXT] [--before-label TEXT]]
 
 WALLS.csv and the others are `tamp sweep` summaries (summary.csv, or summary_partial.csv of a
 grid still running); only their rows at PSR P are read. For every walls and periodic row it
@@ -14,9 +15,12 @@ row per FC: N, box / d_max, box / d50 (their lowest over the seeds), G0 of each 
 (MPa), the seed means of G0 in --before (e.g. the grid at another sizing), --small (e.g. the
 2000-sphere grid) and --periodic, then e and CN_m (walls seed mean, --small, --periodic), and
 the CPU hours (`cpu_s`) of each summary's rows. --cut writes the walls rows at P to OUT.csv
-(--cell-cut the periodic ones), same columns, for committing a finished PSR.
+(--cell-cut the periodic ones), same columns, for committing a finished PSR. --png draws G0
+(MPa), e and CN_m against FC (%): each walls seed, their mean, and the means of the other
+summaries, named in the legend by --small-label and --before-label.
 Exit status 1 when a row falls short of the criteria or the coverage is incomplete (the table
-is still printed). Debian package: none beyond python3.
+and the figure are still written); 2 when an input cannot be read or has no row at PSR P.
+Debian packages: none beyond python3; python3-matplotlib for --png.
 """
 import argparse
 import csv
@@ -92,6 +96,38 @@ def cell(x, digits):
     return "" if math.isnan(x) else f"{x:.{digits}f}"
 
 
+def draw(path, psr, walls, others):
+    """G0, e and CN_m against FC: the walls seeds and mean, then the other summaries' means."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    panels = (("G0", 1e-6, "$G_0$ (MPa)"), ("void_ratio", 1.0, "void ratio e"), ("CN_m", 1.0, "$CN_m$"))
+    for ax, (col, scale, label) in zip(axes, panels):
+        fcs = [fc for fc in FCS if walls.get(fc)]
+        seeds = [(100 * fc, scale * num(r, col)) for fc in fcs for r in walls[fc]]
+        ax.plot(*zip(*seeds), "o", color="C0", ms=3, alpha=0.5, label="walls, each seed")
+        ax.plot([100 * fc for fc in fcs], [scale * mean_of(walls[fc], col) for fc in fcs], "-o",
+                color="C0", label="walls, seed mean")
+        for k, (d, name, style, marker) in enumerate(others, start=1):
+            fo = [fc for fc in FCS if d.get(fc)]
+            ax.plot([100 * fc for fc in fo], [scale * mean_of(d[fc], col) for fc in fo], style,
+                    marker=marker, color=f"C{k}", label=name)
+        ax.set_xlabel("FC (%)")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"Representative samples, PSR {psr:g}")
+    fig.tight_layout()
+    try:
+        fig.savefig(path, dpi=110)
+    except OSError as e:
+        die(f"{path}: cannot write: {e.strerror}")
+    plt.close(fig)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("walls")
@@ -101,6 +137,9 @@ def main():
     ap.add_argument("--small")
     ap.add_argument("--cut")
     ap.add_argument("--cell-cut")
+    ap.add_argument("--png")
+    ap.add_argument("--small-label", default="small")
+    ap.add_argument("--before-label", default="before")
     a = ap.parse_args()
 
     header, walls = read(a.walls, a.psr)
@@ -161,6 +200,11 @@ def main():
                     out.writerows(rows)
             except OSError as e:
                 die(f"{path}: cannot write: {e.strerror}")
+    if a.png:
+        series = [(small, f"{a.small_label}, seed mean", ":", "s"),
+                  (before, f"{a.before_label}, seed mean", "-.", "^"),
+                  (c, "periodic cell", "--", "D")]
+        draw(a.png, a.psr, w, [x for x in series if x[0]])
     for p in problems:
         print(f"rev_table.py: {p}", file=sys.stderr)
     sys.exit(1 if problems else 0)
