@@ -241,6 +241,37 @@ void BM_Reductions(benchmark::State& st) {
 }
 BENCHMARK(BM_Reductions)->ArgName("kind")->DenseRange(0, 4)->Unit(benchmark::kMicrosecond);
 
+// A deterministic sum of three dot products per particle over n particles (FIRE's power
+// F . v, |v|^2 and |F / m|^2 of a step): the blocked sum's cost, apart from the rest of the step.
+void BM_BlockSumPower(benchmark::State& st) {
+  const std::int64_t n = st.range(0);
+  std::mt19937_64 g(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<double> a[7];
+  for (auto& v : a) {
+    v.resize(static_cast<std::size_t>(n));
+    for (auto& x : v) x = u(g);
+  }
+  struct P3 {
+    double p = 0, v2 = 0, a2 = 0;
+    P3& operator+=(const P3& o) { p += o.p, v2 += o.v2, a2 += o.a2; return *this; }
+  };
+  const double *fx = a[0].data(), *fy = a[1].data(), *fz = a[2].data(), *vx = a[3].data(),
+               *vy = a[4].data(), *vz = a[5].data(), *im = a[6].data();
+  double sink = 0.0;
+  for (auto _ : st) {
+    const P3 t = block_sum<P3>(n, [=](std::int64_t i) {
+      return P3{fx[i] * vx[i] + fy[i] * vy[i] + fz[i] * vz[i],
+                vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i],
+                im[i] * im[i] * (fx[i] * fx[i] + fy[i] * fy[i] + fz[i] * fz[i])};
+    });
+    sink += t.p + t.v2 + t.a2;
+    benchmark::DoNotOptimize(sink);
+  }
+  st.SetItemsProcessed(st.iterations() * n);
+}
+BENCHMARK(BM_BlockSumPower)->Arg(28000)->Arg(60000)->Arg(250000)->Unit(benchmark::kMicrosecond);
+
 // Cell-order reorder of the particle store (every 10th rebuild): order, then permute every array.
 void BM_Reorder(benchmark::State& st) {
   Scene s = mixture_scene(20000, 2.0);
