@@ -129,7 +129,8 @@ set(TAMP_DATADIR ${CMAKE_INSTALL_DATADIR}/tamp)
 install(DIRECTORY configs DESTINATION ${TAMP_DATADIR})
 install(FILES tools/tamp_paths.py DESTINATION ${TAMP_DATADIR}/tools)
 file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/commands)
-foreach(tool chart export_packing figures lammps_check rev_study rev_table sensitivity stress_study)
+foreach(tool chart export_packing figures lammps_check rev_study rev_table sensitivity stress_study
+             wall_profile)
   install(PROGRAMS tools/${tool}.py DESTINATION ${TAMP_DATADIR}/tools)
   string(REPLACE _ - command tamp-${tool})
   file(RELATIVE_PATH target /${CMAKE_INSTALL_BINDIR} /${TAMP_DATADIR}/tools/${tool}.py)
@@ -216,6 +217,10 @@ if(TAMP_TESTS)
   # tools/force_slab.py (python3-matplotlib, python3-h5py) on a 400-sphere sample.
   add_test(NAME ForceSlab.TinySample
            COMMAND bash ${CMAKE_SOURCE_DIR}/tools/force_slab_ci.sh $<TARGET_FILE:tamp>)
+  # tools/wall_profile.py (python3-h5py, python3-matplotlib): closed forms on a lattice, and a
+  # 400-sphere sample.
+  add_test(NAME WallProfile.LatticeAndTinySample
+           COMMAND bash ${CMAKE_SOURCE_DIR}/tools/wall_profile_ci.sh $<TARGET_FILE:tamp>)
   include(GoogleTest)
   # Tests run side by side under ctest -j: one OpenMP thread each unless a test asks for more.
   # (One variable only: gtest_discover_tests passes a list's further items on as property
