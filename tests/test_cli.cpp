@@ -236,27 +236,27 @@ INSTANTIATE_TEST_SUITE_P(
                       Golden{"configs/ci/regression2k.toml", "tests/data/regression_2k.json", 0.05, 0.03, 0.01}));
 
 // The committed grid on representative samples reruns from its configs, as a reader checks it:
-// one point of docs/reproduction/rev/summary_psr2.csv (PSR 2, FC 50 %, seed 1: 2934 spheres,
-// about 10 CPU s), run as `tamp run configs/paper/base.toml` with the grid's overrides
-// (configs/paper/grid_rev.toml), on one thread as the sweep ran it: under `ctest -j2` two
-// threads only contend with the other tests. Under the toolchain that made the data (gcc
-// 12.2, glibc 2.36) every number below must agree to the bit: a change that moves them makes
-// the committed grid unreproducible, and must say so. Another toolchain gets the seed-scatter
-// band of the representative PSR 2 samples (seeds 1 and 2 within 2.6 % in G0). The step cap,
-// 2.5 times the committed preparation, only makes a trajectory that went astray fail in
-// seconds instead of running to the test's timeout; it is not reached on the committed path.
-TEST(ReproductionData, RevPointRerunsToTheCommittedBits) {
-  const auto rows =
-      tamp::test::read_csv(std::string(TAMP_SOURCE_DIR) + "/docs/reproduction/rev/summary_psr2.csv");
+// one point (PSR 2, FC 50 %, seed 1: 2934 spheres) of a committed summary, run as `tamp run
+// configs/paper/base.toml` with the grid's overrides (configs/paper/grid_rev.toml, and
+// grid_rev_periodic.toml's `sample.boundary` in `extra`), on one thread as the sweep ran it:
+// under `ctest -j2` two threads only contend with the other tests. Under the toolchain that
+// made the data (gcc 12.2, glibc 2.36) every number below must agree to the bit: a change that
+// moves them makes the committed grid unreproducible, and must say so. Another toolchain gets
+// the seed-scatter band of the representative PSR 2 samples (seeds 1 and 2 within 2.6 % in G0).
+// The step cap, 2.5 times the committed preparation, only makes a trajectory that went astray
+// fail in seconds instead of running to the test's timeout; it is not reached on the committed
+// path.
+void rerun_committed_point(const std::string& summary, const std::string& extra) {
+  const auto rows = tamp::test::read_csv(std::string(TAMP_SOURCE_DIR) + "/" + summary);
   const std::map<std::string, std::string>* row = nullptr;
   for (const auto& r : rows)
     if (r.at("sample.fines_content") == "0.5" && r.at("sample.seed") == "1") row = &r;
-  ASSERT_NE(row, nullptr);
+  ASSERT_NE(row, nullptr) << summary;
   const fs::path out = scratch() / "rev_psr2_fc50_s1.h5";
   const long cap = std::lround(2.5 * std::stod(row->at("steps_compress")));
   const Result r = run("run " + std::string(TAMP_SOURCE_DIR) +
-                       "/configs/paper/base.toml --set sample.particles=rev "
-                       "--set prepare.max_steps=" + std::to_string(cap) + " --set sample.psr=2.0 "
+                       "/configs/paper/base.toml --set sample.particles=rev " + extra +
+                       " --set prepare.max_steps=" + std::to_string(cap) + " --set sample.psr=2.0 "
                        "--set sample.fines_content=0.5 --set sample.seed=1 --threads 1 -o " +
                        out.string());
   ASSERT_EQ(r.status, 0) << r.err;
@@ -272,4 +272,15 @@ TEST(ReproductionData, RevPointRerunsToTheCommittedBits) {
     EXPECT_NEAR(j["G0"].get<double>() / std::stod(row->at("G0")), 1.0, 0.05);
     EXPECT_NEAR(j["void_ratio"].get<double>() / std::stod(row->at("void_ratio")), 1.0, 0.03);
   }
+}
+
+// Between walls: about 10 CPU s.
+TEST(ReproductionData, RevPointRerunsToTheCommittedBits) {
+  rerun_committed_point("docs/reproduction/rev/summary_psr2.csv", "");
+}
+
+// In the periodic cell: about 30 CPU s.
+TEST(ReproductionData, RevCellPointRerunsToTheCommittedBits) {
+  rerun_committed_point("docs/reproduction/rev_periodic/summary_psr2.csv",
+                        "--set sample.boundary=periodic");
 }
