@@ -284,3 +284,29 @@ TEST(ReproductionData, RevCellPointRerunsToTheCommittedBits) {
   rerun_committed_point("docs/reproduction/rev_periodic/summary_psr2.csv",
                         "--set sample.boundary=periodic");
 }
+
+// `tamp fit` rerun on the committed summaries gives the committed fit.json and fit.md, byte
+// for byte: the 2000-sphere grid with its PSR 9 validation, and the representative samples
+// between walls and in the cell. A change to the fit, or to what it prints, must regenerate
+// them (the commands: docs/reproduction.md).
+TEST(ReproductionData, CommittedFitsRerunFromTheCommittedSummaries) {
+  const std::string src = TAMP_SOURCE_DIR;
+  const std::vector<std::pair<std::string, std::string>> fits = {
+      {"docs/reproduction/fit/summary.csv docs/reproduction/psr9/summary.csv", "docs/reproduction"},
+      {"docs/reproduction/rev/summary_psr2.csv docs/reproduction/rev/summary_psr3.csv",
+       "docs/reproduction/rev"},
+      {"docs/reproduction/rev_periodic/summary_psr2.csv docs/reproduction/rev_periodic/summary_psr3.csv",
+       "docs/reproduction/rev_periodic"}};
+  int k = 0;
+  for (const auto& [inputs, committed] : fits) {
+    const fs::path out = scratch() / ("fit" + std::to_string(k++)) / "fit.json";
+    fs::create_directories(out.parent_path());
+    // From the source tree, so that the runs' sources name the committed paths.
+    const Result r = tamp::test::run_command("cd " + src + " && " + TAMP_BINARY + " fit " + inputs +
+                                             " -o " + out.string());
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_EQ(slurp(out), slurp(fs::path(src) / committed / "fit.json")) << committed;
+    EXPECT_EQ(slurp(out.parent_path() / "fit.md"), slurp(fs::path(src) / committed / "fit.md"))
+        << committed;
+  }
+}
