@@ -310,3 +310,29 @@ TEST(ReproductionData, CommittedFitsRerunFromTheCommittedSummaries) {
         << committed;
   }
 }
+
+// Every committed PSR of the representative grid meets issue 25's criteria and coverage, as
+// tools/rev_table.py checks them (box / d_max >= 5.8 and box / d50 >= 11.5 prepared,
+// unbalanced ratio <= 1e-5, no warning, a quasi-static probe; FC 0-100 % with two walls seeds,
+// a third where they differ by more than 5 % in G0, and one periodic seed): exit 0, nothing on
+// stderr. A CSV committed short of them fails here.
+TEST(ReproductionData, CommittedRevSummariesMeetTheCriteria) {
+  const std::string src = TAMP_SOURCE_DIR;
+  int psrs = 0;
+  for (const auto& e : fs::directory_iterator(fs::path(src) / "docs/reproduction/rev")) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind("summary_psr", 0) != 0 || e.path().extension() != ".csv") continue;
+    const std::string psr = name.substr(11, name.size() - 15);  // summary_psr<P>.csv
+    const fs::path cell = fs::path(src) / "docs/reproduction/rev_periodic" / name;
+    ASSERT_TRUE(fs::exists(cell)) << cell;
+    const Result r = tamp::test::run_command("/usr/bin/python3 " + src + "/tools/rev_table.py " +
+                                             e.path().string() + " --psr " + psr + " --periodic " +
+                                             cell.string());
+    EXPECT_EQ(r.status, 0) << name << ": " << r.err;
+    EXPECT_EQ(r.err, "") << name;
+    EXPECT_NE(r.out.find("\nwalls: "), std::string::npos) << name << ": " << r.out;
+    EXPECT_NE(r.out.find("\nperiodic: "), std::string::npos) << name << ": " << r.out;
+    ++psrs;
+  }
+  EXPECT_GE(psrs, 2);
+}
