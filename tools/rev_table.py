@@ -25,6 +25,7 @@ Debian packages: none beyond python3; python3-matplotlib for --png.
 import argparse
 import csv
 import math
+import os
 import statistics
 import sys
 
@@ -96,6 +97,20 @@ def cell(x, digits):
     return "" if math.isnan(x) else f"{x:.{digits}f}"
 
 
+def write_atomically(path, mode, fill):
+    """fill(f) writes the file through a temporary beside it, renamed at the end: a failed
+    write (a full disk) leaves no partial file."""
+    tmp = f"{path}.tmp{os.getpid()}"
+    try:
+        with open(tmp, mode, **({"newline": ""} if "b" not in mode else {})) as f:
+            fill(f)
+        os.replace(tmp, path)
+    except OSError as e:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        die(f"{path}: cannot write: {e.strerror}")
+
+
 def draw(path, psr, walls, others):
     """G0, e and CN_m against FC: the walls seeds and mean, then the other summaries' means."""
     import matplotlib
@@ -121,10 +136,7 @@ def draw(path, psr, walls, others):
     axes[0].legend(fontsize=8)
     fig.suptitle(f"Representative samples, PSR {psr:g}")
     fig.tight_layout()
-    try:
-        fig.savefig(path, dpi=110)
-    except OSError as e:
-        die(f"{path}: cannot write: {e.strerror}")
+    write_atomically(path, "wb", lambda f: fig.savefig(f, format="png", dpi=110))
     plt.close(fig)
 
 
@@ -193,13 +205,11 @@ def main():
                   f"{max(num(r, 'unbalanced_ratio') for r in rows):.3g}")
     for path, hdr, rows in ((a.cut, header, walls), (a.cell_cut, cell_header, cell_rows)):
         if path:
-            try:
-                with open(path, "w", newline="") as f:
-                    out = csv.DictWriter(f, fieldnames=hdr, lineterminator="\n")
-                    out.writeheader()
-                    out.writerows(rows)
-            except OSError as e:
-                die(f"{path}: cannot write: {e.strerror}")
+            def fill(f, hdr=hdr, rows=rows):
+                out = csv.DictWriter(f, fieldnames=hdr, lineterminator="\n")
+                out.writeheader()
+                out.writerows(rows)
+            write_atomically(path, "w", fill)
     if a.png:
         series = [(small, f"{a.small_label}, seed mean", ":", "s"),
                   (before, f"{a.before_label}, seed mean", "-.", "^"),

@@ -38,6 +38,20 @@ def fail(msg):
     sys.exit(1)
 
 
+def write_atomically(path, mode, fill):
+    """fill(f) writes the file through a temporary beside it, renamed at the end: a failed
+    write (a full disk) leaves no partial file."""
+    tmp = f"{path}.tmp{os.getpid()}"
+    try:
+        with open(tmp, mode, **({"newline": ""} if "b" not in mode else {})) as f:
+            fill(f)
+        os.replace(tmp, path)
+    except OSError as e:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        fail(f"{path}: cannot write: {e.strerror}")
+
+
 def read_prepared(path):
     """Prepared centres (N x 3), radii, fines mask, box lo and lengths, and the d50 (m)."""
     import h5py
@@ -162,14 +176,12 @@ def main():
               f"coarse {phi[2, 0]:.4f}, fines' share {share(phi[:, 0]):.3f}); core: {bulk[0]:.4f} "
               f"({bulk[1]:.4f}, {bulk[2]:.4f}, {share(bulk):.3f})")
     if a.csv:
-        try:
-            with open(a.csv, "w", newline="") as f:
-                w = csv.writer(f, lineterminator="\n")
-                w.writerow(["file", f"distance_{a.unit}", "solid_fraction", "solid_fraction_fines",
-                            "solid_fraction_coarse"])
-                w.writerows([(p, repr(float(d)), *(repr(float(x)) for x in v)) for p, d, *v in rows])
-        except OSError as e:
-            fail(f"{a.csv}: cannot write: {e.strerror}")
+        def fill(f):
+            w = csv.writer(f, lineterminator="\n")
+            w.writerow(["file", f"distance_{a.unit}", "solid_fraction", "solid_fraction_fines",
+                        "solid_fraction_coarse"])
+            w.writerows([(p, repr(float(d)), *(repr(float(x)) for x in v)) for p, d, *v in rows])
+        write_atomically(a.csv, "w", fill)
     if a.png:
         draw(a.png, curves, a.unit)
 
@@ -193,10 +205,7 @@ def draw(path, curves, unit):
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.tight_layout()
-    try:
-        fig.savefig(path, dpi=110)
-    except OSError as e:
-        fail(f"{path}: cannot write: {e.strerror}")
+    write_atomically(path, "wb", lambda f: fig.savefig(f, format="png", dpi=110))
     plt.close(fig)
 
 
