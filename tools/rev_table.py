@@ -25,9 +25,10 @@ Debian packages: none beyond python3; python3-matplotlib for --png.
 import argparse
 import csv
 import math
-import os
 import statistics
 import sys
+
+from tamp_paths import write_atomically
 
 FCS = [round(0.1 * k, 1) for k in range(11)]
 MIN_DMAX, MIN_D50, MAX_UB, SEED_SPREAD = 5.8, 11.5, 1e-5, 0.05
@@ -97,20 +98,6 @@ def cell(x, digits):
     return "" if math.isnan(x) else f"{x:.{digits}f}"
 
 
-def write_atomically(path, mode, fill):
-    """fill(f) writes the file through a temporary beside it, renamed at the end: a failed
-    write (a full disk) leaves no partial file."""
-    tmp = f"{path}.tmp{os.getpid()}"
-    try:
-        with open(tmp, mode, **({"newline": ""} if "b" not in mode else {})) as f:
-            fill(f)
-        os.replace(tmp, path)
-    except OSError as e:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        die(f"{path}: cannot write: {e.strerror}")
-
-
 def draw(path, psr, walls, others):
     """G0, e and CN_m against FC: the walls seeds and mean, then the other summaries' means."""
     import matplotlib
@@ -136,7 +123,7 @@ def draw(path, psr, walls, others):
     axes[0].legend(fontsize=8)
     fig.suptitle(f"Representative samples, PSR {psr:g}")
     fig.tight_layout()
-    write_atomically(path, "wb", lambda f: fig.savefig(f, format="png", dpi=110))
+    write_atomically(path, "wb", lambda f: fig.savefig(f, format="png", dpi=110), die)
     plt.close(fig)
 
 
@@ -209,7 +196,7 @@ def main():
                 out = csv.DictWriter(f, fieldnames=hdr, lineterminator="\n")
                 out.writeheader()
                 out.writerows(rows)
-            write_atomically(path, "w", fill)
+            write_atomically(path, "w", fill, die)
     if a.png:
         series = [(small, f"{a.small_label}, seed mean", ":", "s"),
                   (before, f"{a.before_label}, seed mean", "-.", "^"),

@@ -1,9 +1,11 @@
-"""Where the tools find tamp's configs and the tamp executable, in the source tree and installed.
+"""Where the tools find tamp's configs and the tamp executable, in the source tree and installed,
+and how they write an output file whole.
 
 ROOT is the repository, or PREFIX/share/tamp once installed: the commands PREFIX/bin/tamp-NAME
 are links to PREFIX/share/tamp/tools/NAME.py, and Python resolves the link, so this module and
 ROOT/configs/ are found from the script's real place either way.
 """
+import os
 import pathlib
 import shutil
 import sys
@@ -29,3 +31,18 @@ def tamp_command(tamp, tool):
         print(f"{tool}: --tamp {tamp}: no such executable", file=sys.stderr)
         sys.exit(1)
     return found
+
+
+def write_atomically(path, mode, fill, fail):
+    """fill(f) writes path ("w" text or "wb" binary) through a temporary beside it, renamed at
+    the end; on an error (a full disk) the temporary goes and fail(message) is called: no
+    partial file is left."""
+    tmp = f"{path}.tmp{os.getpid()}"
+    try:
+        with open(tmp, mode, **({"newline": ""} if "b" not in mode else {})) as f:
+            fill(f)
+        os.replace(tmp, path)
+    except OSError as e:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        fail(f"{path}: cannot write: {e.strerror}")

@@ -29,6 +29,7 @@ import os
 import sys
 
 import numpy as np
+from tamp_paths import write_atomically
 
 UNITS = ("d50", "dmax", "fines", "coarse", "m")
 
@@ -36,20 +37,6 @@ UNITS = ("d50", "dmax", "fines", "coarse", "m")
 def fail(msg):
     print(f"wall_profile: {msg}", file=sys.stderr)
     sys.exit(1)
-
-
-def write_atomically(path, mode, fill):
-    """fill(f) writes the file through a temporary beside it, renamed at the end: a failed
-    write (a full disk) leaves no partial file."""
-    tmp = f"{path}.tmp{os.getpid()}"
-    try:
-        with open(tmp, mode, **({"newline": ""} if "b" not in mode else {})) as f:
-            fill(f)
-        os.replace(tmp, path)
-    except OSError as e:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        fail(f"{path}: cannot write: {e.strerror}")
 
 
 def read_prepared(path):
@@ -181,7 +168,7 @@ def main():
             w.writerow(["file", f"distance_{a.unit}", "solid_fraction", "solid_fraction_fines",
                         "solid_fraction_coarse"])
             w.writerows([(p, repr(float(d)), *(repr(float(x)) for x in v)) for p, d, *v in rows])
-        write_atomically(a.csv, "w", fill)
+        write_atomically(a.csv, "w", fill, fail)
     if a.png:
         draw(a.png, curves, a.unit)
 
@@ -205,7 +192,7 @@ def draw(path, curves, unit):
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.tight_layout()
-    write_atomically(path, "wb", lambda f: fig.savefig(f, format="png", dpi=110))
+    write_atomically(path, "wb", lambda f: fig.savefig(f, format="png", dpi=110), fail)
     plt.close(fig)
 
 
