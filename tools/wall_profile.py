@@ -14,7 +14,13 @@ coarse apart. A slab spans the wall's face less --depth along its four edges, an
 spheres whose centres lie in that window, so that it does not mix in the other walls' layers. The core is the box --depth away from every
 wall: its solid fraction is the volume of the spheres whose centres lie in it over its volume
 (unbiased for a uniform packing). One line per result on stdout: the first slab and the core,
-all / fines / coarse, and the fines' share of the solid there. --csv writes every slab
+all / fines / coarse, and the fines' share of the solid there; and, for a result whose
+/particles hold the dynamic probe's end, the probe's strain in the core against the
+boundary's (the affine fit of the core spheres' displacements from the prepared state, those
+with fewer than two contacts left out), axial and lateral, and G0 recomputed over the core's
+shear strain: an estimate of the core's own G0 that takes the walls' stress change for the
+core's (exact on average over a whole cross-section, not in the core alone).
+--csv writes every slab
 (file, distance from the wall of the slab's middle in --unit, and the three solid fractions),
 --png draws them.
 
@@ -39,8 +45,8 @@ def fail(msg):
     sys.exit(1)
 
 
-def read_prepared(path):
-    """Prepared centres (N x 3), radii, fines mask, box lo and lengths, and the d50 (m)."""
+def read_result(path):
+    """The prepared state of a walls result, and the probe's end where the file has it."""
     import h5py
 
     if not os.path.isfile(path):
@@ -57,24 +63,64 @@ def read_prepared(path):
         attrs = f["prepared"].attrs
         if "box_lo" not in attrs or "box_length" not in attrs:
             fail(f"{path}: not a tamp result (no box of /prepared)")
-        res = f["results"].attrs if "results" in f else {}
-        boundary = res.get("boundary", "walls")
-        boundary = boundary.decode() if isinstance(boundary, bytes) else str(boundary)
-        if boundary == "periodic":
+        res = dict(f["results"].attrs) if "results" in f else {}
+        text = lambda v: v.decode() if isinstance(v, bytes) else str(v)  # noqa: E731
+        if text(res.get("boundary", "walls")) == "periodic":
             fail(f"{path}: a periodic cell has no walls")
-        pos = np.stack([np.asarray(f[f"prepared/{a}"][...], float) for a in "xyz"], axis=1)
-        radius = np.asarray(f["particles/radius"][...], float)
-        fines = np.asarray(f["particles/fraction"][...]) == 1
-        lo = np.asarray(attrs["box_lo"], float)
-        length = np.asarray(attrs["box_length"], float)
-        d50 = float(res["d50"]) if "d50" in res else float("nan")
-    if len(radius) == 0 or len(pos) != len(radius) or len(fines) != len(radius):
+        r = {"pos": np.stack([np.asarray(f[f"prepared/{a}"][...], float) for a in "xyz"], axis=1),
+             "radius": np.asarray(f["particles/radius"][...], float),
+             "fines": np.asarray(f["particles/fraction"][...]) == 1,
+             "lo": np.asarray(attrs["box_lo"], float), "length": np.asarray(attrs["box_length"], float),
+             "summary": res, "end": None}
+        pa = f["particles"].attrs
+        if (text(pa.get("state", "")) == "probe_end" and "box_length" in pa
+                and all(f"particles/{a}" in f for a in "xyz") and "contacts/i" in f):
+            r["end"] = {"pos": np.stack([np.asarray(f[f"particles/{a}"][...], float) for a in "xyz"], axis=1),
+                        "length": np.asarray(pa["box_length"], float),
+                        "i": np.asarray(f["contacts/i"][...], np.int64),
+                        "j": np.asarray(f["contacts/j"][...], np.int64)}
+    n = len(r["radius"])
+    if n == 0 or len(r["pos"]) != n or len(r["fines"]) != n or (r["end"] and len(r["end"]["pos"]) != n):
         fail(f"{path}: empty or inconsistent /prepared or /particles")
-    if not np.isfinite(d50):  # a result without the summary: d50 from the radii, by mass
-        order = np.argsort(radius)
-        mass = np.cumsum(radius[order] ** 3)
-        d50 = 2.0 * radius[order][np.searchsorted(mass, 0.5 * mass[-1])]
-    return pos, radius, fines, lo, length, d50
+    # d50 as the run measured it; where it falls in the gap between the fractions (FC 50 %: the
+    # summary's d50 is NaN) as its box / d50 had it; else from the radii, by mass.
+    d50 = float(res.get("d50", float("nan")))
+    if not np.isfinite(d50) and np.isfinite(float(res.get("box_over_d50", float("nan")))):
+        d50 = float(r["length"].min()) / float(res["box_over_d50"])
+    if not np.isfinite(d50):
+        order = np.argsort(r["radius"])
+        mass = np.cumsum(r["radius"][order] ** 3)
+        d50 = 2.0 * r["radius"][order][np.searchsorted(mass, 0.5 * mass[-1])]
+    r["d50"] = d50
+    return r
+
+
+def probe_strain(r, depth):
+    """The probe's strain in the core against the boundary's: the affine fit of the
+    displacements, prepared to the probe's end, of the core's spheres with two contacts or more
+    (rattlers move on their own), as (core / boundary axial strain, the same lateral, the
+    core's shear strain eps1 - eps3 and the boundary's; compression positive, axial the axis
+    the boundary strains most). None without a probe's end in the file."""
+    e = r["end"]
+    if e is None:
+        return None
+    pos, lo, length = r["pos"], r["lo"], r["length"]
+    boundary = (length - e["length"]) / length
+    deg = np.bincount(np.concatenate([e["i"], e["j"]]), minlength=len(pos))
+    inside = np.all((pos > lo + depth) & (pos < lo + length - depth), axis=1) & (deg >= 2)
+    if inside.sum() < 12 or not np.any(boundary):
+        return None
+    x = pos[inside] - pos[inside].mean(axis=0)
+    u = e["pos"][inside] - pos[inside]
+    u -= u.mean(axis=0)
+    grad, *_ = np.linalg.lstsq(x, u, rcond=None)  # u = x grad: grad[k, m] = du_m / dx_k
+    strain = -np.diag(grad)
+    ax = int(np.argmax(np.abs(boundary)))
+    lat = [k for k in range(3) if k != ax]
+    g_core = strain[ax] - strain[lat].mean()
+    g_boundary = boundary[ax] - boundary[lat].mean()
+    return (strain[ax] / boundary[ax], strain[lat].mean() / boundary[lat].mean(), g_core,
+            g_boundary, int(inside.sum()))
 
 
 def below(t, u, r):
@@ -145,8 +191,9 @@ def main():
 
     rows, curves = [], []
     for path in a.results:
-        pos, radius, fines, lo, length, d50 = read_prepared(path)
-        unit = unit_length(a.unit, radius, fines, d50)
+        r = read_result(path)
+        pos, radius, fines, lo, length = r["pos"], r["radius"], r["fines"], r["lo"], r["length"]
+        unit = unit_length(a.unit, radius, fines, r["d50"])
         if unit is None:
             fail(f"{path}: no {a.unit} spheres to measure --unit by")
         nb = int(round(a.depth / a.bin))
@@ -159,9 +206,16 @@ def main():
         rows += [(path, mid[k], *phi[:, k]) for k in range(nb)]
         curves.append((path, mid, phi, bulk))
         share = lambda p: p[1] / p[0] if p[0] > 0 else float("nan")  # noqa: E731
-        print(f"{path}: first {a.bin:g} {a.unit}: solid {phi[0, 0]:.4f} (fines {phi[1, 0]:.4f}, "
-              f"coarse {phi[2, 0]:.4f}, fines' share {share(phi[:, 0]):.3f}); core: {bulk[0]:.4f} "
-              f"({bulk[1]:.4f}, {bulk[2]:.4f}, {share(bulk):.3f})")
+        line = (f"{path}: first {a.bin:g} {a.unit}: solid {phi[0, 0]:.4f} (fines {phi[1, 0]:.4f}, "
+                f"coarse {phi[2, 0]:.4f}, fines' share {share(phi[:, 0]):.3f}); core: {bulk[0]:.4f} "
+                f"({bulk[1]:.4f}, {bulk[2]:.4f}, {share(bulk):.3f})")
+        st = probe_strain(r, edges[-1])
+        if st is not None:
+            g0 = float(r["summary"].get("G0", float("nan")))
+            line += (f"; probe: core strain / boundary's, axial {st[0]:.3f}, lateral {st[1]:.3f} "
+                     f"({st[4]} spheres); G0 over the core's shear strain {g0 * st[3] / st[2] / 1e6:.2f} MPa "
+                     f"(over the boundary's {g0 / 1e6:.2f})")
+        print(line)
     if a.csv:
         def fill(f):
             w = csv.writer(f, lineterminator="\n")

@@ -1,8 +1,9 @@
 #!/bin/bash
 # ctest WallProfile.LatticeAndTinySample: tools/wall_profile.py on a simple cubic lattice of
 # touching spheres, whose slab solid fractions are closed forms (slabs of r/2 from a wall:
-# 5 pi/48, 11 pi/48, 11 pi/48, 5 pi/48; the core pi/6), and on configs/ci/tiny.toml's
-# 400-sphere sample between walls; bad input is refused with one line and exit 1.
+# 5 pi/48, 11 pi/48, 11 pi/48, 5 pi/48; the core pi/6) and whose probe strains the core by
+# half the boundary's strain, and on configs/ci/tiny.toml's 400-sphere sample between walls;
+# bad input is refused with one line and exit 1.
 # usage: tools/wall_profile_ci.sh TAMP
 set -euo pipefail
 TAMP=$1
@@ -30,6 +31,27 @@ for name, boundary in (("sc.h5", "walls"), ("sc_cell.h5", "periodic")):
         f["particles/radius"] = np.full(n ** 3, r)
         f["particles/fraction"] = (ix % 2 == 0).astype(np.int32)
         f.create_group("results").attrs["boundary"] = boundary
+# The same lattice after a probe: the box strained by (-1, -1, 9) x 1e-6 (compression
+# positive), the spheres moved affinely by half of it, each with two contacts.
+eps = np.array([-1e-6, -1e-6, 9e-6])
+pos = np.stack([(2 * i + 1) * r for i in (ix, iy, iz)], axis=1)
+with h5py.File(f"{sys.argv[1]}/sc_probe.h5", "w") as f:
+    for k, a in enumerate("xyz"):
+        f[f"prepared/{a}"] = pos[:, k]
+        f[f"particles/{a}"] = pos[:, k] - 0.5 * eps[k] * (pos[:, k] - n * r)
+    f["prepared"].attrs["box_lo"] = np.zeros(3)
+    f["prepared"].attrs["box_length"] = np.full(3, 2 * n * r)
+    f["particles"].attrs["box_lo"] = np.zeros(3)
+    f["particles"].attrs["box_length"] = 2 * n * r * (1 - eps)
+    f["particles"].attrs["state"] = "probe_end"
+    f["particles/radius"] = np.full(n ** 3, r)
+    f["particles/fraction"] = (ix % 2 == 0).astype(np.int32)
+    m = np.arange(n ** 3)
+    f["contacts/i"] = np.concatenate([m, m]).astype(np.int32)
+    f["contacts/j"] = np.concatenate([(m + 1) % n ** 3, (m + 2) % n ** 3]).astype(np.int32)
+    g = f.create_group("results")
+    g.attrs["boundary"] = "walls"
+    g.attrs["G0"] = 1e8
 EOF
 got=$(/usr/bin/python3 "$PROFILE" "$D/sc.h5" --unit m --bin 0.0005 --depth 0.002 --csv "$D/sc.csv")
 /usr/bin/python3 - "$D/sc.csv" "$got" <<'EOF' || die "lattice profile"
@@ -47,9 +69,15 @@ core = f"core: {math.pi / 6:.4f} ({math.pi / 12:.4f}, {math.pi / 12:.4f}, 0.500)
 assert line.endswith(core), (line, core)
 EOF
 
+# Half the boundary's strain in the core: ratios 0.5, and G0 over the core's strain twice G0.
+got=$(/usr/bin/python3 "$PROFILE" "$D/sc_probe.h5" --unit m --bin 0.0005 --depth 0.002)
+[[ "$got" == *"; probe: core strain / boundary's, axial 0.500, lateral 0.500 (216 spheres); G0 over the core's shear strain 200.00 MPa (over the boundary's 100.00)" ]] ||
+  die "lattice probe: '$got'"
+
 "$TAMP" run "$ROOT/configs/ci/tiny.toml" --threads 1 -o "$D/tiny.h5" > /dev/null
-got=$(/usr/bin/python3 "$PROFILE" "$D/tiny.h5" --depth 1.5 --png "$D/tiny.png")
-[[ "$got" == "$D/tiny.h5: first 0.25 d50: solid "* ]] || die "tiny sample: '$got'"
+got=$(/usr/bin/python3 "$PROFILE" "$D/tiny.h5" --depth 1 --png "$D/tiny.png")
+[[ "$got" == "$D/tiny.h5: first 0.25 d50: solid "*"; probe: core strain / boundary's, axial "* ]] ||
+  die "tiny sample: '$got'"
 [ "$(head -c 8 "$D/tiny.png" | od -An -tx1 | tr -d ' \n')" = 89504e470d0a1a0a ] ||
   die "$D/tiny.png is not a PNG"
 
