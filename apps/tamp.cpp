@@ -200,7 +200,8 @@ void add_run_command(CLI::App& app, RunCommand& c) {
                     "result file (default: CONFIG's file name with .h5, in the current directory)");
   c.app->add_option("--set", c.set, "override a config key: section.key=value (repeatable)");
   c.app->add_option("--threads", c.opt.threads,
-                    "OpenMP threads (default: the cores no other process is using)");
+                    "OpenMP threads (default: the cores no other process is using, at most one per " +
+                        std::to_string(tamp::kSpheresPerThread) + " spheres)");
   c.app->add_flag("--resume", c.opt.resume,
                   "continue from OUT's checkpoint (OUT.ckpt) if there is one, else start afresh");
 }
@@ -218,6 +219,7 @@ int run_main(RunCommand& c) {
                            " cores busy: running on " + std::to_string(free) + " thread" +
                            (free == 1 ? "" : "s") + " (--threads N sets the count)";
     c.opt.threads = free;
+    c.opt.spheres_per_thread = tamp::kSpheresPerThread;
   }
   tamp::Config cfg = tamp::load_config(c.config, c.set);
   // In the current directory, not beside the config: an installed config's folder

@@ -16,6 +16,7 @@
 #include "cli_util.hpp"
 #include "kernels/pair_list.hpp"
 #include "runtime/run/resources.hpp"
+#include "runtime/run/run.hpp"
 #include "runtime/stages/compress.hpp"
 #include "runtime/stages/linear_probe/linear_probe.hpp"
 #include "sc_lattice.hpp"
@@ -247,4 +248,33 @@ TEST(FreeCores, AllowedLessTheirBusyCores) {
   EXPECT_EQ(free_cores_from(t0, t0, {0, 1}), 2);                  // no time passed
   const int n = free_cores(0.02);
   EXPECT_GE(n, 1);
+}
+
+// tamp run's default also caps the threads by the sample: one per kSpheresPerThread spheres.
+TEST(FreeCores, SmallSamplesGetFewerThreads) {
+  EXPECT_EQ(threads_for_size(2934, 2, kSpheresPerThread), 1);
+  EXPECT_EQ(threads_for_size(400, 16, kSpheresPerThread), 1);
+  EXPECT_EQ(threads_for_size(8000, 2, kSpheresPerThread), 2);
+  EXPECT_EQ(threads_for_size(9000, 16, kSpheresPerThread), 3);
+  EXPECT_EQ(threads_for_size(485771, 16, kSpheresPerThread), 16);
+  EXPECT_EQ(threads_for_size(0, 4, kSpheresPerThread), 1);
+  EXPECT_EQ(threads_for_size(100, 4, 0), 4);  // no cap
+  // Through tamp run, without --threads and OMP_NUM_THREADS (ctest sets it): 400 spheres run on
+  // one thread whatever the machine, and say why when the cores would have given more.
+  const auto out = tamp::test::scratch() / "tiny_threads.h5";
+  const auto r = tamp::test::run_command("env -u OMP_NUM_THREADS " + std::string(TAMP_BINARY) +
+                                         " run " + std::string(TAMP_SOURCE_DIR) +
+                                         "/configs/ci/tiny.toml -o " + out.string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out.substr(r.out.rfind('{')));
+  EXPECT_EQ(j["threads"].get<int>(), 1);
+  if (r.err.find("cores busy") == std::string::npos && free_cores(0.02) > 1)
+    EXPECT_NE(r.err.find("tamp: 400 spheres: running on 1 thread, at most one per 3000 spheres"),
+              std::string::npos) << r.err;
+  // --threads is the user's: it is not capped.
+  const auto r2 = tamp::test::run_tamp("run " + std::string(TAMP_SOURCE_DIR) +
+                                       "/configs/ci/tiny.toml --threads 2 -o " + out.string());
+  ASSERT_EQ(r2.status, 0) << r2.err;
+  EXPECT_EQ(nlohmann::json::parse(r2.out.substr(r2.out.rfind('{')))["threads"].get<int>(), 2);
+  EXPECT_EQ(r2.err.find("spheres: running on"), std::string::npos) << r2.err;
 }

@@ -560,7 +560,18 @@ nlohmann::json run_protocol(const Config& cfg, const std::string& out_path,
   const std::string ckpt = checked_checkpoint_path(out_path);
   RunState r;
   start_or_resume(cfg, ckpt, opt.resume, r, stages);
-  if (!opt.start_notice.empty()) std::fprintf(stderr, "tamp: %s\n", opt.start_notice.c_str());
+  std::string notice = opt.start_notice;
+  if (opt.spheres_per_thread > 0) {
+    const int now = omp_get_max_threads();
+    const int k = threads_for_size(r.scene.ps.n, now, opt.spheres_per_thread);
+    if (k < now) {
+      omp_set_num_threads(k);
+      notice = std::to_string(r.scene.ps.n) + " spheres: running on " + std::to_string(k) +
+               " thread" + (k == 1 ? "" : "s") + ", at most one per " +
+               std::to_string(opt.spheres_per_thread) + " spheres (--threads N sets the count)";
+    }
+  }
+  if (!notice.empty()) std::fprintf(stderr, "tamp: %s\n", notice.c_str());
   Progress progress(cfg.output.progress);
   Checkpoints checkpoints(cfg, opt, ckpt, r, stages, clock);
   for (; r.stage < stages.size(); ++r.stage) {

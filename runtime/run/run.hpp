@@ -2,6 +2,7 @@
 // written to the HDF5 contract file and summarised as one JSON object.
 #pragma once
 #include <csignal>
+#include <cstdint>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
@@ -24,7 +25,20 @@ struct RunOptions {
   // A line for stderr once every input has been checked and the run begins (the app's note on
   // busy cores): a refused run prints only its error.
   std::string start_notice;
+  // > 0: once the sample is known, at most one thread per this many spheres (tamp run without
+  // --threads), saying so in place of start_notice when that lowers the count.
+  std::int64_t spheres_per_thread = 0;
 };
+
+// tamp run's default: below about 3000 spheres a thread, a whole run's steps are too short for
+// a second thread to pay for its barriers (docs/performance.md, "Threads").
+inline constexpr std::int64_t kSpheresPerThread = 3000;
+
+// The threads for a sample of `spheres` on at most `threads`: one per `per` spheres, at least 1.
+inline int threads_for_size(std::int64_t spheres, int threads, std::int64_t per) {
+  const std::int64_t k = per > 0 ? spheres / per : threads;
+  return static_cast<int>(k < 1 ? 1 : (k < threads ? k : threads));
+}
 
 // A run stopped on request at a step boundary; its checkpoint is written and complete.
 // Exit status of `tamp run` stopped by SIGTERM/SIGINT after writing its checkpoint (EX_TEMPFAIL:
