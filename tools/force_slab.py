@@ -36,8 +36,8 @@ import io
 import os
 import sys
 
-import h5py
 import numpy as np
+from tamp_paths import open_result
 
 AXES = "xyz"
 COARSE, FINES = "#d9b77e", "#8fb8de"
@@ -51,18 +51,9 @@ def fail(msg):
 
 def read_result(path):
     """Positions, radii, fractions, contacts, box and summary of one tamp result."""
-    if not os.path.isfile(path):
-        fail(f"{path}: no such file")
-    try:
-        f = h5py.File(path, "r")
-    except OSError:
-        fail(f"{path}: not an HDF5 file")
-    with f:
-        need = [f"particles/{k}" for k in ("x", "y", "z", "radius", "fraction")]
-        need += [f"contacts/{k}" for k in ("i", "j", "normal_force")]
-        missing = [k for k in need if k not in f]
-        if missing:
-            fail(f"{path}: not a tamp result (no /{missing[0]})")
+    need = [f"particles/{k}" for k in ("x", "y", "z", "radius", "fraction")]
+    need += [f"contacts/{k}" for k in ("i", "j", "normal_force")]
+    with open_result(path, need, fail) as f:
         pos = np.stack([np.asarray(f[f"particles/{a}"][...], float) for a in AXES], axis=1)
         radius = np.asarray(f["particles/radius"][...], float)
         fines = np.asarray(f["particles/fraction"][...]) == 1

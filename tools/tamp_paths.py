@@ -1,5 +1,5 @@
 """Where the tools find tamp's configs and the tamp executable, in the source tree and installed,
-and how they write an output file whole.
+how they open a result file, and how they write an output file whole.
 
 ROOT is the repository, or PREFIX/share/tamp once installed: the commands PREFIX/bin/tamp-NAME
 are links to PREFIX/share/tamp/tools/NAME.py, and Python resolves the link, so this module and
@@ -46,3 +46,21 @@ def write_atomically(path, mode, fill, fail):
         if os.path.exists(tmp):
             os.remove(tmp)
         fail(f"{path}: cannot write: {e.strerror}")
+
+
+def open_result(path, need, fail):
+    """path opened with h5py, once it exists, is HDF5 and has every dataset in need; else
+    fail(message) with the first of those that does not hold."""
+    import h5py
+
+    if not os.path.isfile(path):
+        fail(f"{path}: no such file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError:
+        fail(f"{path}: not an HDF5 file")
+    missing = [k for k in need if k not in f]
+    if missing:
+        f.close()
+        fail(f"{path}: not a tamp result (no /{missing[0]})")
+    return f

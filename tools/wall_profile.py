@@ -35,7 +35,7 @@ import os
 import sys
 
 import numpy as np
-from tamp_paths import write_atomically
+from tamp_paths import open_result, write_atomically
 
 UNITS = ("d50", "dmax", "fines", "coarse", "m")
 
@@ -47,19 +47,8 @@ def fail(msg):
 
 def read_result(path):
     """The prepared state of a walls result, and the probe's end where the file has it."""
-    import h5py
-
-    if not os.path.isfile(path):
-        fail(f"{path}: no such file")
-    try:
-        f = h5py.File(path, "r")
-    except OSError:
-        fail(f"{path}: not an HDF5 file")
-    with f:
-        need = ["prepared/x", "prepared/y", "prepared/z", "particles/radius", "particles/fraction"]
-        missing = [k for k in need if k not in f]
-        if missing:
-            fail(f"{path}: not a tamp result (no /{missing[0]})")
+    need = ["prepared/x", "prepared/y", "prepared/z", "particles/radius", "particles/fraction"]
+    with open_result(path, need, fail) as f:
         attrs = f["prepared"].attrs
         if "box_lo" not in attrs or "box_length" not in attrs:
             fail(f"{path}: not a tamp result (no box of /prepared)")
